@@ -11,7 +11,11 @@ exist; each of its parts has its own switch (``None`` or ``False`` turns it off)
   (:mod:`plant.tyre`);
 * ``stops``: progressive jounce bumpers and rebound stops act beyond clearances;
 * ``coil``: the damper coil is an inductor ``L(I)`` with its resistance, fed by a
-  current-controlled driver whose output is limited to the supply voltage.
+  current-controlled driver whose output is limited to the supply voltage;
+* ``damper``: the MR damper's design. ``paper`` keeps the design sized to the paper's
+  forces (:data:`~plant.mr_damper.DEFAULT_DESIGN`, a 26.4 ohm coil that needs 79 V for
+  3 A); ``vehicle`` has the damper designed for the 12 V driver by the committed design
+  search (:data:`~plant.damper_design.VEHICLE_DESIGN`, 2.48 ohm).
 
 Every parameter is documented with its source here and in ``docs/model.md``, "The
 `vehicle` model". A scenario file selects a model by name (``model = "vehicle"``);
@@ -23,6 +27,9 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+
+from plant.damper_design import VEHICLE_DESIGN
+from plant.mr_damper import DEFAULT_DESIGN, MRDamperDesign
 
 # --- tyre envelope ---------------------------------------------------------------------------
 #: Rigid-disc radius of the enveloping tyre (m). A 195/60 R15 tyre, a usual size for a
@@ -147,6 +154,7 @@ class ModelConfig:
     envelope: TyreEnvelope | None = None
     stops: EndStops | None = None
     coil: CoilDriver | None = None
+    damper: MRDamperDesign = DEFAULT_DESIGN
 
     def __post_init__(self):
         if not isinstance(self.lift_off, bool):
@@ -155,6 +163,13 @@ class ModelConfig:
             value = getattr(self, name)
             if value is not None and not isinstance(value, kind):
                 raise ValueError(f"ModelConfig.{name}: must be a {kind.__name__} or None, got {value!r}")
+        if not isinstance(self.damper, MRDamperDesign):
+            raise ValueError(f"ModelConfig.damper: must be an MRDamperDesign, got {self.damper!r}")
+
+    @property
+    def damper_name(self) -> str:
+        """``paper`` or ``vehicle`` for the two named designs, else ``custom``."""
+        return design_name(self.damper)
 
     def replace(self, **changes) -> ModelConfig:
         """A copy with some fields changed."""
@@ -169,8 +184,28 @@ class ModelConfig:
 PAPER = ModelConfig("paper")
 """The paper's model, unchanged: linear tyre, no stops, first-order current lag."""
 
-VEHICLE = ModelConfig("vehicle", lift_off=True, envelope=TyreEnvelope(), stops=EndStops(), coil=CoilDriver())
-"""A car that could exist: lift-off, enveloping tyre, end stops, inductive coil on 12 V."""
+VEHICLE = ModelConfig(
+    "vehicle",
+    lift_off=True,
+    envelope=TyreEnvelope(),
+    stops=EndStops(),
+    coil=CoilDriver(),
+    damper=VEHICLE_DESIGN,
+)
+"""A car that could exist: lift-off, enveloping tyre, end stops, a damper designed for a
+12 V driver with its coil an inductor on that driver."""
+
+#: The named damper designs, by the model that uses them.
+DAMPER_DESIGNS = {"paper": DEFAULT_DESIGN, "vehicle": VEHICLE_DESIGN}
+
+
+def design_name(design: MRDamperDesign) -> str:
+    """The model name whose damper ``design`` is, or ``custom``."""
+    for name, known in DAMPER_DESIGNS.items():
+        if design == known:
+            return name
+    return "custom"
+
 
 MODELS = {"paper": PAPER, "vehicle": VEHICLE}
 DEFAULT_MODEL = "paper"
@@ -185,3 +220,10 @@ def get_model(model: ModelConfig | str | None) -> ModelConfig:
     if isinstance(model, str) and model in MODELS:
         return MODELS[model]
     raise ValueError(f"model: {model!r} is not one of {sorted(MODELS)} or a ModelConfig")
+
+
+def damper_for(model: ModelConfig | str | None):
+    """The :class:`~plant.mr_damper.MRDamper` built from ``model``'s damper design."""
+    from plant.mr_damper import MRDamper
+
+    return MRDamper.from_design(get_model(model).damper)

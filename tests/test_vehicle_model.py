@@ -2,15 +2,28 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from hil.control.reference import PassiveController, SkyhookReference
-from hil.sim.mil import run_mil
-from plant.models import MODELS, PAPER, VEHICLE, CoilDriver, EndStops, ModelConfig, TyreEnvelope, get_model
-from plant.mr_damper import MRDamper
+from hil.sim.mil import make_plant, run_mil
+from plant.damper_design import VEHICLE_DESIGN
+from plant.models import (
+    MODELS,
+    PAPER,
+    VEHICLE,
+    CoilDriver,
+    EndStops,
+    ModelConfig,
+    TyreEnvelope,
+    damper_for,
+    design_name,
+    get_model,
+)
+from plant.mr_damper import DEFAULT_DESIGN, MRDamper
 from plant.params import PAPER_PARAMS
 from plant.road import Profile, Road, rectangular_bumps
 from plant.scenario import BUILTIN_SCENARIOS, Scenario, ScenarioError, load_scenario, scenario_from_dict
@@ -186,7 +199,35 @@ def test_vehicle_plant_reads_the_effective_road():
 
 
 @pytest.fixture(scope="module")
-def vehicle_runs(damper):
+def vehicle_damper() -> MRDamper:
+    return damper_for("vehicle")
+
+
+def test_each_model_carries_its_own_damper(damper, vehicle_damper):
+    assert PAPER.damper == DEFAULT_DESIGN and PAPER.damper_name == "paper"
+    assert VEHICLE.damper == VEHICLE_DESIGN and VEHICLE.damper_name == "vehicle"
+    assert PAPER.replace(damper=VEHICLE_DESIGN).damper_name == "vehicle"
+    custom = dataclasses.replace(VEHICLE_DESIGN, coil_turns=VEHICLE_DESIGN.coil_turns - 1)
+    assert design_name(custom) == "custom"
+    assert damper_for("paper").design == DEFAULT_DESIGN and vehicle_damper.design == VEHICLE_DESIGN
+    # the vehicle's coil reaches the 3 A command limit on 12 V; the paper's stops at 0.455 A
+    assert VEHICLE.coil.supply_v / vehicle_damper.coil_resistance_ohm > 3.0
+    assert VEHICLE.coil.supply_v / damper.coil_resistance_ohm < 0.5
+    with pytest.raises(ValueError, match="ModelConfig.damper"):
+        PAPER.replace(damper="vehicle")
+
+
+def test_make_plant_builds_the_models_damper(vehicle_damper):
+    sc = load_scenario("roll")
+    plant = make_plant(sc, True, model="vehicle")
+    np.testing.assert_array_equal(plant.damper.kernel_params, vehicle_damper.kernel_params)
+    plant = make_plant(sc, True)
+    np.testing.assert_array_equal(plant.damper.kernel_params, damper_for("paper").kernel_params)
+
+
+@pytest.fixture(scope="module")
+def vehicle_runs(vehicle_damper):
+    damper = vehicle_damper
     runs = {}
     for name in BUILTIN_SCENARIOS:
         sc = load_scenario(name)
@@ -204,11 +245,13 @@ def test_vehicle_tyre_never_pulls_and_its_peak_load_is_a_real_cars(vehicle_runs)
         assert ft.max() <= 3.5 * STATIC_N  # the target for a real car (paper model: 5.1 x)
 
 
-def test_vehicle_coil_current_never_exceeds_what_the_driver_can_supply(vehicle_runs, damper):
-    limit = VEHICLE.coil.supply_v / damper.coil_resistance_ohm
+def test_vehicle_coil_current_never_exceeds_what_the_driver_can_supply(vehicle_runs, vehicle_damper):
+    damper = vehicle_damper
+    limit = min(VEHICLE.coil.supply_v / damper.coil_resistance_ohm, 3.0)  # 12 / 2.48 = 4.84 A; 3 A commands
     for name in BUILTIN_SCENARIOS:
         run = vehicle_runs[name, "semi"]
         assert run.corners("current").max() <= limit
+        assert run.corners("current").max() > 1.0  # the 12 V damper reaches its upper curves
         el = coil_electrics(run.trace, damper, "vehicle")
         assert np.abs(el.voltage_v).max() <= VEHICLE.coil.supply_v
         assert np.all(el.energy_j > 0)

@@ -3,7 +3,8 @@
 Each variant changes one thing the paper does not state, runs passive and semi-active
 again and reports the improvements. None of them changes a metric's definition. The
 variants named after a part of the `vehicle` model (``lift_off``, ``envelope``, ``stops``,
-``coil_12v``) run the `paper` model with that one part added, so that the difference
+``coil_12v``, ``damper_12v``) run the `paper` model with that one part added (and the
+`paper` model's damper and map unless the part is the damper), so that the difference
 between the two models is measured part by part; the others change the run's own model.
 """
 
@@ -16,7 +17,7 @@ import numpy as np
 from hil.analysis.metrics import compare, run_metrics
 from hil.control.reference import LOW_VELOCITY_BLEND_MPS, PassiveController, SkyhookReference, map_currents_a
 from hil.sim.mil import run_mil
-from plant.models import PAPER, CoilDriver, EndStops, ModelConfig, TyreEnvelope, get_model
+from plant.models import PAPER, VEHICLE, CoilDriver, EndStops, ModelConfig, TyreEnvelope, get_model
 from plant.mr_damper import MRDamper
 from plant.road import Profile, Road
 from plant.scenario import Scenario
@@ -34,6 +35,8 @@ VARIANTS = {
     "envelope": "the paper model with the enveloping (rigid-disc) tyre contact alone",
     "stops": "the paper model with the jounce bumpers and rebound stops alone",
     "coil_12v": "the paper model with the inductive coil on a 12 V driver alone",
+    "damper_12v": "the paper model with the damper designed for a 12 V driver (its map, its coil "
+    "on that driver) alone",
 }
 #: Coil time constant of the ``slow_coil`` variant (s): the designed coil's secant L/R at 1 A.
 SLOW_COIL_TIME_CONSTANT_S = 0.040
@@ -43,6 +46,7 @@ PART_VARIANTS = {
     "envelope": {"envelope": TyreEnvelope()},
     "stops": {"stops": EndStops()},
     "coil_12v": {"coil": CoilDriver()},
+    "damper_12v": {"damper": VEHICLE.damper, "coil": CoilDriver()},
 }
 #: Map step of the ``fine_map`` variant, A: at the map's velocity breakpoints it cuts eq 35's
 #: RMS force excess from 14.5 % to 0.9 % (docs/mr_damper.md, "Map resolution and eq 35's
@@ -68,13 +72,15 @@ def _sustained(scenario: Scenario) -> Scenario:
 def variant_improvements(
     scenario: Scenario, variant: str, damper: MRDamper | None = None, model: ModelConfig | str | None = None
 ) -> dict:
-    """Improvement % of every RMS metric under one variant (``model``: the run's own, else the scenario's)."""
-    damper = damper or MRDamper.from_design()
+    """Improvement % of every RMS metric under one variant (``model``: the run's own, else the
+    scenario's; ``damper``: the run's, else the model's)."""
     delay = 1
     sc = scenario
     model = get_model(scenario.model if model is None else model)
     if variant in PART_VARIANTS:
         model = PAPER.replace(name=f"paper+{variant}", **PART_VARIANTS[variant])
+        damper = None  # the paper model's damper, or the part's
+    damper = damper or MRDamper.from_design(model.damper)
     if variant == "no_transport_delay":
         delay = 0
     elif variant == "fast_coil":
@@ -102,6 +108,12 @@ def variant_improvements(
     }
 
 
-def sensitivity(scenario: Scenario, damper: MRDamper | None = None, model=None) -> dict:
-    """Every variant's improvements over ``scenario`` (``model``: the run's plant model)."""
-    return {v: variant_improvements(scenario, v, damper, model) for v in VARIANTS}
+def sensitivity(scenario: Scenario, damper: MRDamper | None = None, model=None, progress=None) -> dict:
+    """Every variant's improvements over ``scenario`` (``model``: the run's plant model);
+    ``progress()`` is called after each variant."""
+    out = {}
+    for v in VARIANTS:
+        out[v] = variant_improvements(scenario, v, damper, model)
+        if progress is not None:
+            progress()
+    return out

@@ -1,4 +1,5 @@
-"""``hil calibrate``: write ``firmware_py/calibration.py`` from the MR damper design."""
+"""``hil calibrate``: write ``firmware_py/calibration.py`` (or ``calibration_vehicle.py``) from the
+MR damper design of a plant model."""
 
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ from pathlib import Path
 from hil.errors import CliError
 from hil.port.calibration import (
     CALIBRATION_MAX_CURVES,
-    CALIBRATION_PATH,
-    COMMAND,
+    CALIBRATION_PATHS,
     CalibrationError,
     map_command,
+    model_command,
     write_calibration,
 )
 
@@ -25,7 +26,7 @@ def _parse_currents(text: str) -> tuple[float, ...]:
 
 def _do_calibrate(args: argparse.Namespace) -> int:
     from hil.control.reference import map_currents_a  # imported when used: keeps ``hil --help`` fast
-    from plant.mr_damper import MRDamper
+    from plant.models import damper_for
 
     if args.currents is not None:
         currents = _parse_currents(args.currents)
@@ -35,24 +36,28 @@ def _do_calibrate(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise CliError(f"--map-step-a: {exc}") from exc
     try:
-        damper_map = MRDamper.from_design().characteristic_curves(currents_a=currents)
+        damper_map = damper_for(args.model).characteristic_curves(currents_a=currents)
     except ValueError as exc:
         raise CliError(f"--currents: {exc}") from exc
-    from hil.port.calibration_c import FIRMWARE_C_DIR, write_calibration_c
+    from hil.port.calibration_c import CALIBRATION_C_DIRS, write_calibration_c
 
+    committed = CALIBRATION_PATHS[args.model]
+    out = committed if args.out is None else args.out
     c_out = args.c_out
     if c_out is None:  # the C twin's tables beside the Python ones: firmware_c/ for the committed pair
-        c_out = FIRMWARE_C_DIR if args.out.resolve() == CALIBRATION_PATH else args.out.parent
+        c_out = CALIBRATION_C_DIRS[args.model] if out.resolve() == committed else out.parent
     try:
-        path = write_calibration(damper_map, args.out)
-        c_paths = write_calibration_c(damper_map, c_out)
+        path = write_calibration(damper_map, out, args.model)
+        c_paths = write_calibration_c(damper_map, c_out, args.model)
     except CalibrationError as exc:
         raise CliError(str(exc)) from exc
-    print(f"wrote {path} and {', '.join(map(str, c_paths))} ({len(currents)} curves)")
-    if map_command(damper_map) != COMMAND and path.resolve() == CALIBRATION_PATH:
+    except OSError as exc:
+        raise CliError(f"cannot write the calibration: {exc.strerror or exc}: {exc.filename}") from exc
+    print(f"wrote {path} and {', '.join(map(str, c_paths))} ({len(currents)} curves, {args.model} damper)")
+    if map_command(damper_map, args.model) != model_command(args.model) and path.resolve() == committed:
         print(
-            "note: the committed calibration is the paper's 0/1/2/3 A map; tests/test_calibration.py "
-            "and the golden vectors expect it (`hil calibrate` restores it)"
+            f"note: the committed {args.model} calibration is the 0/1/2/3 A map; tests/test_calibration.py "
+            f"and the golden vectors expect it (`{model_command(args.model)}` restores it)"
         )
     return 0
 
@@ -62,18 +67,27 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "calibrate",
         help="generate the firmware's integer calibration tables",
-        description="Convert MRDamper.from_design().characteristic_curves() and the skyhook "
+        description="Convert the characteristic curves of a plant model's MR damper and the skyhook "
         "gains, limits and state-machine constants into the integer module "
-        "firmware_py/calibration.py, and the C twin's firmware_c/calibration.h/.c from the same "
-        "tables. The current generator's map is the paper's four curves "
+        "firmware_py/calibration.py (--model vehicle: firmware_py/calibration_vehicle.py), and the C "
+        "twin's firmware_c/calibration.h/.c (firmware_c/vehicle/) from the same tables. The "
+        "current generator's map is the paper's four curves "
         "(0, 1, 2, 3 A) unless --map-step-a or --currents chooses another resolution "
         "(docs/mr_damper.md, 'Map resolution and eq 35's overshoot').",
     )
     parser.add_argument(
+        "--model",
+        choices=sorted(CALIBRATION_PATHS),
+        default="paper",
+        help="the plant model whose damper the map is of (default: paper; vehicle: the damper "
+        "designed for a 12 V driver)",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
-        default=CALIBRATION_PATH,
-        help=f"output file (default: {CALIBRATION_PATH.name} in firmware_py/)",
+        default=None,
+        help="output file (default: firmware_py/calibration.py, or calibration_vehicle.py for "
+        "--model vehicle)",
     )
     parser.add_argument(
         "--c-out",

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant.models import PAPER, ModelConfig, get_model
+from plant.models import PAPER, ModelConfig, damper_for, get_model
 from plant.mr_damper import MRDamper
 from plant.params import PAPER_PARAMS, VehicleParams
 from plant.scenario import Scenario
@@ -73,9 +73,9 @@ def make_plant(
     ``model`` (a :class:`~plant.models.ModelConfig` or its name) overrides the scenario's
     ``model``.
     """
-    if semi_active and damper is None:
-        damper = MRDamper.from_design()
     model = scenario.model if model is None else model
+    if semi_active and damper is None:
+        damper = damper_for(model)
     return Plant(scenario.road, params, damper if semi_active else None, model=model, n_substeps=n_substeps)
 
 

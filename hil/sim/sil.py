@@ -13,9 +13,16 @@ Each ``step`` does on the host what the plant node and the bus do on the bench:
 
 The run therefore has the same timing as the reference controller under
 :func:`hil.sim.mil.run_mil` (command answering tick k, applied from tick k + 1).
+
+The firmware runs on the calibration it is given (``calibration``: ``paper``, ``vehicle`` or
+a generated module's path, :func:`hil.twin.calibration.load_calibration`): every call into it
+is made inside :func:`hil.twin.calibration.built_with`, as if it had been built with those
+tables. :func:`calibration_for` names the committed calibration of a plant model's damper.
 """
 
 from __future__ import annotations
+
+import contextlib
 
 import numpy as np
 
@@ -27,6 +34,13 @@ from firmware_py.messages import (
     unpack_ecu_damper_cmd,
 )
 from hil.control.reference import SkyhookReference
+from hil.twin.calibration import (
+    Calibration,
+    CalibrationError,
+    built_with,
+    calibration_for_model,
+    load_calibration,
+)
 from plant.can_io import VELOCITY_LSB_MPS, SensorTx, quantise_velocity
 from plant.vehicle import Sensors
 
@@ -38,20 +52,41 @@ class SilError(RuntimeError):
     """The firmware did not answer a tick with exactly one ECU_DAMPER_CMD frame."""
 
 
+def calibration_for(model) -> str:
+    """The name of the committed calibration of ``model``'s damper
+    (:func:`hil.twin.calibration.calibration_for_model`); :class:`SilError` for a damper without one
+    (a custom design: ``hil calibrate --out`` writes one, and a ``PATH.py`` can be given instead)."""
+    try:
+        return calibration_for_model(model)
+    except CalibrationError as exc:
+        raise SilError(str(exc)) from None
+
+
 class FirmwareController:
     """The fixed-point ECU behind a simulated bus, per corner FL, FR, RL, RR."""
 
     name = "firmware"
     semi_active = True
 
-    def __init__(self, trace: bool = False) -> None:
-        """``trace=True`` fills :attr:`trace` (an ``EcuTrace``) every tick, for ``hil vectors``."""
-        self.state = ecu_init()
+    def __init__(self, trace: bool = False, calibration: str | Calibration | None = None) -> None:
+        """``trace=True`` fills :attr:`trace` (an ``EcuTrace``) every tick, for ``hil vectors``;
+        ``calibration``: the tables the firmware is built with (default: ``paper``)."""
+        if calibration is None or isinstance(calibration, str):
+            calibration = load_calibration(calibration or "paper")
+        self.calibration = calibration
+        with self._build():
+            self.state = ecu_init()
         self.trace = EcuTrace() if trace else None
         self.reset()
 
+    def _build(self):
+        if self.calibration.is_build_default:
+            return contextlib.nullcontext()
+        return built_with(self.calibration.module)
+
     def reset(self) -> None:
-        ecu_reset(self.state)
+        with self._build():
+            ecu_reset(self.state)
         self.sensor_tx = SensorTx()
         self.tick = 0
         self.last_desired_force_n = np.zeros(NUM_CORNERS)
@@ -64,7 +99,8 @@ class FirmwareController:
 
     def step(self, sensors: Sensors) -> np.ndarray:
         rx = [(PLANT_SENSORS_FRAME_ID, self.sensor_frame(sensors))]
-        tx = ecu_step(self.state, rx, self.trace)
+        with self._build():
+            tx = ecu_step(self.state, rx, self.trace)
         self.tick += 1
         self.last_rx = rx
         self.last_tx = tx
