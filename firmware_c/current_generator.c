@@ -40,6 +40,25 @@ int32_t current_gen_init_i32(current_gen_instance_i32 *inst, uint16_t num_veloci
     if (blend_velocity_raw > CURRENT_GEN_BLEND_MAX_RAW) {
         return CURRENT_GEN_INIT_ERR_RANGE;
     }
+    for (k = 0u; k < num_curves; k++) {
+        const int32_t *row = &p_force_mn[k * num_velocity];
+        for (j = 0u; j < num_velocity; j++) {
+            const int32_t f = row[j];
+            const int16_t v = p_velocity_raw[j];
+            if ((v > 0 && f < 0) || (v < 0 && f > 0) || (v == 0 && f != 0)) {
+                return CURRENT_GEN_INIT_ERR_MONOTONE; /* not dissipative */
+            }
+            if (j > 0u && f < row[j - 1u]) {
+                return CURRENT_GEN_INIT_ERR_MONOTONE; /* falls with velocity */
+            }
+            if (k > 0u) {
+                const int32_t below = p_force_mn[(k - 1u) * num_velocity + j];
+                if ((v >= 0 && f < below) || (v <= 0 && f > below)) {
+                    return CURRENT_GEN_INIT_ERR_MONOTONE; /* weaker than the curve of the lower current */
+                }
+            }
+        }
+    }
     inst->num_velocity = num_velocity;
     inst->num_curves = num_curves;
     inst->p_velocity_raw = p_velocity_raw;
@@ -131,6 +150,32 @@ uint16_t current_gen_eq35_i32(const current_gen_instance_i32 *inst, int32_t desi
     }
     *p_branch = CURRENT_GEN_ABOVE_MAX;
     return currents[nc - 1u];
+}
+
+uint16_t current_gen_bracket_i32(const current_gen_instance_i32 *inst, int32_t desired_force_mn, int32_t velocity_raw,
+                                 int32_t *p_weight, uint8_t *p_curve, int32_t *p_force_lo_mn, int32_t *p_force_hi_mn)
+{
+    int32_t forces[CURRENT_GEN_MAX_CURVES];
+    const uint16_t j = current_gen_segment_i32(inst, velocity_raw, p_weight);
+    const uint32_t nc = inst->num_curves;
+    uint32_t k = 0u;
+    current_gen_forces_i32(inst, velocity_raw, forces);
+    if (desired_force_mn != 0 && velocity_raw != 0 && (desired_force_mn > 0) == (velocity_raw > 0)) {
+        if (velocity_raw < 0) {
+            const int32_t magnitude = neg_sat_int32(desired_force_mn);
+            while (k + 2u < nc && magnitude > -forces[k + 1u]) {
+                k++;
+            }
+        } else {
+            while (k + 2u < nc && desired_force_mn > forces[k + 1u]) {
+                k++;
+            }
+        }
+    }
+    *p_curve = (uint8_t)k;
+    *p_force_lo_mn = forces[k];
+    *p_force_hi_mn = forces[k + 1u];
+    return j;
 }
 
 uint16_t current_gen_blend_i32(const current_gen_instance_i32 *inst, uint16_t current_ma, int32_t velocity_raw,

@@ -41,6 +41,7 @@ extern "C" {
 #define CURRENT_GEN_INIT_ERR_SIZE 1
 #define CURRENT_GEN_INIT_ERR_ORDER 2
 #define CURRENT_GEN_INIT_ERR_RANGE 3
+#define CURRENT_GEN_INIT_ERR_MONOTONE 4 /**< a curve shape eq 35's interpolation cannot take */
 
 /**
  * @brief Point the instance at the tables after checking them.
@@ -54,9 +55,16 @@ extern "C" {
  *                                 breakpoint j at p_force_mn[k * num_velocity + j]), every
  *                                 |F| <= CURRENT_GEN_FORCE_LIMIT_MN
  * @param[in]  blend_velocity_raw  0..CURRENT_GEN_BLEND_MAX_RAW, 500 um/s; 0 = no blend
- * @return CURRENT_GEN_INIT_OK, or CURRENT_GEN_INIT_ERR_SIZE / _ORDER / _RANGE (instance
- *         unchanged); FW_E_NULL_POINTER for a NULL pointer. C cannot check the table
- *         lengths that the Python compares with the sizes: they are the caller's contract.
+ *
+ * Shape (CURRENT_GEN_INIT_ERR_MONOTONE), what eq 35 assumes: every curve has the
+ * velocity's sign (F >= 0 where v > 0, F <= 0 where v < 0, F == 0 where v == 0) and is
+ * non-decreasing in velocity; at every breakpoint the force's magnitude is non-decreasing
+ * in current (F_k >= F_k-1 where v >= 0, F_k <= F_k-1 where v <= 0). Checked last, curve by
+ * curve and breakpoint by breakpoint, in the Python's order, so both return the same code.
+ * @return CURRENT_GEN_INIT_OK, or CURRENT_GEN_INIT_ERR_SIZE / _ORDER / _RANGE / _MONOTONE
+ *         (instance unchanged); FW_E_NULL_POINTER for a NULL pointer. C cannot check the
+ *         table lengths that the Python compares with the sizes: they are the caller's
+ *         contract.
  */
 int32_t current_gen_init_i32(current_gen_instance_i32 *inst, uint16_t num_velocity, uint16_t num_curves,
                              const int16_t *p_velocity_raw, const uint16_t *p_current_ma, const int32_t *p_force_mn,
@@ -103,6 +111,26 @@ void current_gen_forces_i32(const current_gen_instance_i32 *inst, int32_t veloci
  */
 uint16_t current_gen_eq35_i32(const current_gen_instance_i32 *inst, int32_t desired_force_mn, int32_t velocity_raw,
                               uint8_t *p_branch);
+
+/**
+ * @brief Where eq 35 looks, for the trace (test hook; the output does not depend on it).
+ *
+ * The segment and q15 weight of velocity_raw (current_gen_segment_i32), the lower k of the
+ * two curves current_gen_eq35_i32 interpolates between (0..num_curves - 2: 0 for a
+ * non-dissipative demand or one at or below the lowest curve, num_curves - 2 above the
+ * highest) and both curves' forces at velocity_raw (current_gen_forces_i32, the table's sign).
+ * Scaling and overflow: as current_gen_eq35_i32.
+ * @param[in]  inst              tables
+ * @param[in]  desired_force_mn  skyhook output, mN
+ * @param[in]  velocity_raw      damper velocity, 500 um/s
+ * @param[out] p_weight          q15 weight in the segment
+ * @param[out] p_curve           k
+ * @param[out] p_force_lo_mn     F_k(v), mN
+ * @param[out] p_force_hi_mn     F_k+1(v), mN
+ * @return the segment j.
+ */
+uint16_t current_gen_bracket_i32(const current_gen_instance_i32 *inst, int32_t desired_force_mn, int32_t velocity_raw,
+                                 int32_t *p_weight, uint8_t *p_curve, int32_t *p_force_lo_mn, int32_t *p_force_hi_mn);
 
 /**
  * @brief Low-velocity blend: current * min(1, |v| / v_blend).

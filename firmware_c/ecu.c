@@ -247,6 +247,17 @@ static void ecu_control(ecu_state_t *state, ecu_trace_t *trace)
             trace->cg_current_ma[corner] = current;
             trace->cg_status[corner] = status;
             trace->current_ma[corner] = clipped;
+            if (controlling) {
+                trace->cg_segment[corner] = current_gen_bracket_i32(
+                    &state->current_gen, force, damper_vel, &trace->cg_weight_q15[corner], &trace->cg_curve[corner],
+                    &trace->cg_force_lo_mn[corner], &trace->cg_force_hi_mn[corner]);
+            } else {
+                trace->cg_segment[corner] = 0u;
+                trace->cg_curve[corner] = 0u;
+                trace->cg_weight_q15[corner] = 0;
+                trace->cg_force_lo_mn[corner] = 0;
+                trace->cg_force_hi_mn[corner] = 0;
+            }
         }
     }
 }

@@ -240,6 +240,11 @@ typedef struct {
     uint16_t cg_current_ma[4];      /**< current generator output before the clamp */
     uint8_t cg_status[4];           /**< CURRENT_GEN_* | CURRENT_GEN_BLENDED, or ECU_TRACE_NOT_CONTROLLED */
     uint16_t current_ma[4];         /**< command after the clamp */
+    uint16_t cg_segment[4];         /**< velocity segment j of the damper velocity */
+    uint8_t cg_curve[4];            /**< lower bracketing curve k (eq 35 between k and k + 1) */
+    int32_t cg_weight_q15[4];       /**< weight of the damper velocity in segment j, q15 */
+    int32_t cg_force_lo_mn[4];      /**< curve k's force at the damper velocity, mN */
+    int32_t cg_force_hi_mn[4];      /**< curve k + 1's force at the damper velocity, mN */
 } ecu_trace_t;
 
 #ifdef __cplusplus

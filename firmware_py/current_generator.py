@@ -69,6 +69,7 @@ CURRENT_GEN_INIT_OK = 0
 CURRENT_GEN_INIT_ERR_SIZE = 1
 CURRENT_GEN_INIT_ERR_ORDER = 2
 CURRENT_GEN_INIT_ERR_RANGE = 3
+CURRENT_GEN_INIT_ERR_MONOTONE = 4  # a curve eq 35's interpolation cannot take (see the init)
 
 
 class CurrentGenInstanceI32:
@@ -113,8 +114,22 @@ def current_gen_init_i32(
     at most ``CURRENT_GEN_FORCE_LIMIT_MN`` so that every difference of two entries fits
     ``int32_t``; the blend velocity 0..``CURRENT_GEN_BLEND_MAX_RAW`` raw (so that
     ``current * |v| < 65536 * 32767`` fits ``int32_t`` in :func:`current_gen_blend_i32`).
+
+    Shape (``CURRENT_GEN_INIT_ERR_MONOTONE``), what eq 35 assumes of a damper map: every
+    curve passes through the origin with the velocity's sign (``F >= 0`` where ``v > 0``,
+    ``F <= 0`` where ``v < 0``, ``F == 0`` where ``v == 0``: a damper dissipates) and is
+    non-decreasing in velocity (so the interpolation offsets and ``delta * weight`` are
+    non-negative, and floor equals C truncation); at every breakpoint the force's magnitude
+    is non-decreasing in current (``F_k >= F_k-1`` where ``v >= 0``, ``F_k <= F_k-1`` where
+    ``v <= 0``), so the linear search finds the bracketing pair of the demand and the
+    interpolated forces keep that order between breakpoints. Equal neighbours are allowed
+    (eq 35 then takes the lower current).
+
     Returns ``CURRENT_GEN_INIT_OK`` or an ``CURRENT_GEN_INIT_ERR_*`` code (instance
-    unchanged) when a size, the ordering or a range is violated.
+    unchanged) when a size, the ordering, a range or the shape is violated, checked in
+    that order (sizes, breakpoint order, per curve its current's order and its forces'
+    range, the blend velocity's range, then the shape curve by curve, breakpoint by
+    breakpoint), so Python and C return the same code for any table.
     """
     if num_velocity < CURRENT_GEN_MIN_POINTS or num_curves < CURRENT_GEN_MIN_POINTS:
         return CURRENT_GEN_INIT_ERR_SIZE
@@ -142,6 +157,21 @@ def current_gen_init_i32(
         k += 1
     if blend_velocity_raw < 0 or blend_velocity_raw > CURRENT_GEN_BLEND_MAX_RAW:
         return CURRENT_GEN_INIT_ERR_RANGE
+    k = 0
+    while k < num_curves:
+        row = force_mn[k]
+        j = 0
+        while j < num_velocity:
+            f = row[j]
+            v = velocity_raw[j]
+            if (v > 0 and f < 0) or (v < 0 and f > 0) or (v == 0 and f != 0):
+                return CURRENT_GEN_INIT_ERR_MONOTONE  # not dissipative
+            if j > 0 and f < row[j - 1]:
+                return CURRENT_GEN_INIT_ERR_MONOTONE  # falls with velocity
+            if k > 0 and ((v >= 0 and f < force_mn[k - 1][j]) or (v <= 0 and f > force_mn[k - 1][j])):
+                return CURRENT_GEN_INIT_ERR_MONOTONE  # weaker than the curve of the lower current
+            j += 1
+        k += 1
     inst.num_velocity = num_velocity
     inst.num_curves = num_curves
     inst.p_velocity_raw = velocity_raw
@@ -247,6 +277,38 @@ def current_gen_eq35_i32(
             return currents[k] + div_trunc_i64(numerator, span), CURRENT_GEN_OK
         k += 1
     return currents[inst.num_curves - 1], CURRENT_GEN_ABOVE_MAX
+
+
+def current_gen_bracket_i32(
+    inst: CurrentGenInstanceI32, desired_force_mn: int, velocity_raw: int
+) -> tuple[int, int, int, int, int]:
+    """Where eq 35 looks, for the trace: ``(j, w, k, F_k, F_k+1)`` (C: out-pointers).
+
+    ``j`` and ``w`` are :func:`current_gen_segment_i32`'s segment and q15 weight of
+    ``velocity_raw``, ``k`` the lower of the two curves :func:`current_gen_eq35_i32`
+    interpolates between (0..num_curves - 2: 0 for a non-dissipative demand or one at or
+    below the lowest curve, ``num_curves - 2`` above the highest), ``F_k`` and ``F_k+1``
+    those curves' forces at ``velocity_raw`` (:func:`current_gen_forces_i32`, the table's
+    sign). The same search as eq 35 on the same forces: a test hook, the firmware's
+    output does not depend on it.
+
+    Scaling and overflow: as :func:`current_gen_eq35_i32` (the demand negated with
+    ``neg_sat_int32`` for ``v < 0``, the curve forces bounded, so their negation is exact).
+    """
+    j, weight = current_gen_segment_i32(inst, velocity_raw)
+    forces = [0] * CURRENT_GEN_MAX_CURVES  # C: int32_t forces[CURRENT_GEN_MAX_CURVES] on the stack
+    current_gen_forces_i32(inst, velocity_raw, forces)
+    k = 0
+    dissipative = desired_force_mn != 0 and velocity_raw != 0 and (desired_force_mn > 0) == (velocity_raw > 0)
+    if dissipative:
+        if velocity_raw < 0:
+            magnitude = neg_sat_int32(desired_force_mn)
+            while k < inst.num_curves - 2 and magnitude > -forces[k + 1]:
+                k += 1
+        else:
+            while k < inst.num_curves - 2 and desired_force_mn > forces[k + 1]:
+                k += 1
+    return j, weight, k, forces[k], forces[k + 1]
 
 
 def current_gen_blend_i32(inst: CurrentGenInstanceI32, current_ma: int, velocity_raw: int) -> tuple[int, int]:

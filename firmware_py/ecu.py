@@ -96,6 +96,7 @@ from firmware_py.current_generator import (
     CURRENT_GEN_BRANCH_MASK,
     CURRENT_GEN_INIT_OK,
     CurrentGenInstanceI32,
+    current_gen_bracket_i32,
     current_gen_i32,
     current_gen_init_i32,
 )
@@ -248,7 +249,12 @@ class EcuTrace:
 
     Written by :func:`ecu_step` when given, never read by the firmware. Outside RUN and
     DEGRADED the per-corner fields hold 0 and ``cg_status`` holds
-    ``ECU_TRACE_NOT_CONTROLLED``.
+    ``ECU_TRACE_NOT_CONTROLLED``. The ``cg_segment`` .. ``cg_force_hi_mn`` columns are the
+    current generator's intermediates (:func:`current_gen_bracket_i32`): the velocity
+    segment and weight of the damper velocity, the lower of the two curves eq 35
+    interpolates between and both curves' forces there, so a port that diverges shows
+    where: in the segment search, the weight's rounding, the curve forces or the curve
+    search.
     """
 
     C_TYPE_NAME = "ecu_trace_t"
@@ -263,6 +269,11 @@ class EcuTrace:
         "cg_current_ma": "uint16_t[4]",  # current generator output before the clamp, mA
         "cg_status": "uint8_t[4]",  # CURRENT_GEN_* branch | CURRENT_GEN_BLENDED
         "current_ma": "uint16_t[4]",  # command after the clamp, mA
+        "cg_segment": "uint16_t[4]",  # velocity segment j of the damper velocity
+        "cg_curve": "uint8_t[4]",  # lower bracketing curve k (eq 35 between k and k + 1)
+        "cg_weight_q15": "int32_t[4]",  # weight of the damper velocity in segment j, q15
+        "cg_force_lo_mn": "int32_t[4]",  # curve k's force at the damper velocity, mN
+        "cg_force_hi_mn": "int32_t[4]",  # curve k + 1's force at the damper velocity, mN
     }
     __slots__ = tuple(C_TYPES)
 
@@ -277,6 +288,11 @@ class EcuTrace:
         self.cg_current_ma = [0, 0, 0, 0]
         self.cg_status = [0, 0, 0, 0]
         self.current_ma = [0, 0, 0, 0]
+        self.cg_segment = [0, 0, 0, 0]
+        self.cg_curve = [0, 0, 0, 0]
+        self.cg_weight_q15 = [0, 0, 0, 0]
+        self.cg_force_lo_mn = [0, 0, 0, 0]
+        self.cg_force_hi_mn = [0, 0, 0, 0]
 
 
 ECU_TRACE_NOT_CONTROLLED = 0xFF  # cg_status outside RUN and DEGRADED
@@ -509,6 +525,17 @@ def _control(state: EcuState, trace) -> None:
             trace.cg_current_ma[corner] = current
             trace.cg_status[corner] = status
             trace.current_ma[corner] = clipped
+            if controlling:
+                segment, weight, curve, force_lo, force_hi = current_gen_bracket_i32(
+                    state.current_gen, force, damper_vel
+                )
+            else:
+                segment, weight, curve, force_lo, force_hi = 0, 0, 0, 0, 0
+            trace.cg_segment[corner] = segment
+            trace.cg_curve[corner] = curve
+            trace.cg_weight_q15[corner] = weight
+            trace.cg_force_lo_mn[corner] = force_lo
+            trace.cg_force_hi_mn[corner] = force_hi
         corner += 1
 
 

@@ -710,6 +710,62 @@ def test_init_error_codes_are_the_pythons(twin):
         )
 
 
+def test_init_refuses_maps_eq35_cannot_take():
+    """firmware_py: each hand-made shape eq 35 cannot take has its own code; good maps pass."""
+    from hil.port import mutants
+    from hil.twin.calibration import CALIBRATIONS, built_with, current_generator_from, load_calibration
+
+    codes = mutants.init_codes_python()
+    for case, code in codes.items():
+        if case.startswith("shape_"):
+            assert code == cg.CURRENT_GEN_INIT_ERR_MONOTONE, case
+        elif case.startswith("ok"):
+            assert code == cg.CURRENT_GEN_INIT_OK, case
+        else:
+            assert code not in (cg.CURRENT_GEN_INIT_OK, cg.CURRENT_GEN_INIT_ERR_MONOTONE), case
+    assert len(set(codes.values())) == 5  # OK, SIZE, ORDER, RANGE, MONOTONE: all distinct
+    for name in CALIBRATIONS:  # every committed calibration passes
+        calibration = load_calibration(name).module
+        with built_with(calibration):
+            assert current_generator_from(calibration).num_curves == calibration.CAL_NUM_CURVES
+
+
+def test_init_shape_codes_are_the_pythons(twin):
+    """The C init returns the Python's code on every hand-made table (the mutants' init set)."""
+    from hil.port import mutants
+
+    assert mutants.init_codes_c(twin) == mutants.init_codes_python()
+    assert mutants.compare_init_cases(twin) == len(mutants.INIT_CASES)
+
+
+def test_trace_shows_where_eq35_looks(twin):
+    """The trace's current-generator columns: the bracketing curves' forces enclose the
+    demand whenever eq 35 interpolated, and C agrees with Python column for column."""
+    rows = vectors.read_csv(GOLDEN_ROOT / "roll" / vectors.TICKS_FILE)
+    interpolated = 0
+    for row in rows:
+        for c in range(4):
+            status = int(row[f"cg_status_{c}"])
+            if status == 0xFF or (status & cg.CURRENT_GEN_BRANCH_MASK) != cg.CURRENT_GEN_OK:
+                continue
+            demand, v = int(row[f"desired_force_mn_{c}"]), int(row[f"damper_vel_raw_{c}"])
+            lo, hi = int(row[f"cg_force_lo_mn_{c}"]), int(row[f"cg_force_hi_mn_{c}"])
+            if v < 0:
+                demand, lo, hi = -demand, -lo, -hi
+            assert lo < demand <= hi, (row["tick"], c)
+            interpolated += 1
+    assert interpolated > 1000
+    a, b = run_stream(twin, _golden_stream(1000)), run_stream(PyFirmware(), _golden_stream(1000))
+    assert [fields for _, fields in a] == [fields for _, fields in b]
+    weights = {fields[f"cg_weight_q15_{c}"] for _, fields in b for c in range(4)}
+    assert len(weights - {0, 1 << 15}) > 10  # inside segments, not only on breakpoints
+
+
+def _golden_stream(ticks: int) -> list:
+    rows = vectors.read_csv(GOLDEN_ROOT / "roll" / vectors.TICKS_FILE)[:ticks]
+    return [vectors.parse_frames(row["rx"]) for row in rows]
+
+
 UB_PROBE = "#include <stdint.h>\nint32_t twin_probe(int32_t a) { return a + 1; }\n"
 
 

@@ -69,7 +69,7 @@ def test_state_includes_every_nested_struct():
         "E2E_P02ProtectStateType",
     }
     assert layouts["ecu_state_t"].size == 120
-    assert fp.struct_layout(EcuTrace, REGISTRY).size == 72
+    assert fp.struct_layout(EcuTrace, REGISTRY).size == 132
 
 
 def test_unknown_type_is_refused():

@@ -32,3 +32,17 @@ def test_planted_bug_is_killed_by_the_vectors(mutant):
         pytest.fail(build_c.zig_missing_reason(), pytrace=False)
     verdict, detail = mutants.run_mutant(mutant)
     assert verdict not in (mutants.SURVIVED, mutants.KILLED_BY_BUILD), (verdict, detail)
+
+
+INIT_MUTANTS = ("init_rebound_order_unchecked", "init_velocity_step_tolerant")
+
+
+@pytest.mark.parametrize("name", INIT_MUTANTS)
+def test_an_init_check_mutant_is_killed_by_the_init_cases(name):
+    """The init's shape checks are covered: the committed calibration passes either way, the
+    hand-made tables of ``mutants.INIT_CASES`` tell the mutant from the firmware."""
+    if build_c.zig_missing_reason() is not None:
+        pytest.fail(build_c.zig_missing_reason(), pytrace=False)
+    mutant = next(m for m in mutants.MUTANTS if m.name == name)
+    verdict, detail = mutants.run_mutant(mutant, sets=(mutants.INIT_SET,))
+    assert verdict == f"{mutants.INIT_SET}/cases", (verdict, detail)

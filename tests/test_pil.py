@@ -20,8 +20,8 @@ from hil.port import build_c, pil, vectors
 from hil.port.footprint import constant_tables, struct_layout
 
 GOLDEN_TICKS = Path(__file__).parent / "files" / "vectors" / "roll" / vectors.TICKS_FILE
-# Measured with zig 0.17 -Os (instructions per pil_step, harness included): worst 4668,
-# median 3653 over the golden roll run. The bounds catch a regression, not noise.
+# Measured with zig 0.17 -Os (instructions per pil_step, harness included, trace NULL):
+# worst 4648, median 3632 over the golden roll run. The bounds catch a regression, not noise.
 WORST_INSTRUCTIONS_MAX = 6000
 MEDIAN_INSTRUCTIONS_MAX = 4500
 STACK_BYTES_MAX = 512
@@ -82,7 +82,7 @@ def test_the_emulated_state_has_the_footprint_layout(elf):
     """pil_state/pil_trace are ecu_state_t/ecu_trace_t as hil footprint lays them out (AAPCS)."""
     symbols = pil.elf_symbols(elf)
     assert symbols["pil_state"][1] == struct_layout(EcuState).size == 120
-    assert symbols["pil_trace"][1] == struct_layout(EcuTrace).size == 72
+    assert symbols["pil_trace"][1] == struct_layout(EcuTrace).size == 132
 
 
 def test_instructions_per_ecu_step(counted_run, record_property):

@@ -41,6 +41,7 @@ uint32_t pil_n_rx;
 can_frame_t pil_tx[ECU_TX_MAX_FRAMES];
 uint32_t pil_n_tx;
 int32_t pil_status = -100; /* in .data: shows that the reset copied it */
+uint32_t pil_trace_on = 1u; /* 0: ecu_step gets NULL for the trace, as in production */
 uint32_t pil_call_id;
 int32_t pil_in[2];
 int32_t pil_out[2];
@@ -70,7 +71,8 @@ void pil_step(void)
 {
     size_t n_tx = 0u;
     const size_t n_rx = pil_n_rx > PIL_RX_MAX ? PIL_RX_MAX : pil_n_rx;
-    pil_status = ecu_step(&pil_state, pil_rx, n_rx, pil_tx, ECU_TX_MAX_FRAMES, &n_tx, &pil_trace);
+    pil_status = ecu_step(&pil_state, pil_rx, n_rx, pil_tx, ECU_TX_MAX_FRAMES, &n_tx,
+                          pil_trace_on != 0u ? &pil_trace : NULL);
     pil_n_tx = (uint32_t)n_tx;
 }
 

@@ -6,6 +6,7 @@ bus), and :mod:`hil.nodes.run` starts both with the candump logger for one scena
 (:mod:`hil.nodes.launch`: processes and CPU placement; :mod:`hil.nodes.outage`: standing
 in for a killed ECU).
 
-May import: :mod:`hil.faults`, :mod:`hil.logs`, :mod:`hil.bus`, ``plant``, ``firmware_py``.
+May import: :mod:`hil.faults`, :mod:`hil.logs`, :mod:`hil.twin` (the firmware the ECU node
+steps), :mod:`hil.bus`, ``plant``, ``firmware_py``.
 Not :mod:`hil.sim` (its sibling) nor anything above.
 """

@@ -1,13 +1,25 @@
-"""The ECU node: the firmware's 1 ms task (``firmware_py.ecu.ecu_step``) on a CAN bus.
+"""The ECU node: the firmware's 1 ms task (``ecu_step``) on a CAN bus.
 
-``hil-ecu`` (or ``python -m hil.nodes.ecu_node``). The task runs once per received
-``PLANT_SENSORS`` frame (in lockstep, once per plant tick: the sensor frame, or the group
-markers a fault inserter put around a tick it changed, :mod:`hil.bus.lockstep`), with every
-frame received since the previous run (the CAN driver's receive queue). In realtime
-mode it also runs when no sensor frame arrived within 1.5 periods of the last run, so
-the firmware sees the missing frame (its state machine counts it). It sends what the
-task returns, ``ECU_DAMPER_CMD`` last, so that on the bus a tick's status frame always
-precedes the command the plant waits for.
+``hil-ecu`` (or ``python -m hil.nodes.ecu_node``). ``--ecu`` chooses the firmware it steps,
+with the same frames each tick (:mod:`hil.twin.backends`): ``python`` (``firmware_py.ecu``,
+the default), ``c`` (the C twin ``firmware_c/`` as a host library built with zig) or
+``pil`` (the C twin built for Cortex-M4, run in the unicorn emulator). ``--calibration``
+chooses its calibration (:mod:`hil.twin.calibration`): ``paper`` (the default), ``vehicle``
+or a generated ``PATH.py`` (its C pair beside it); the counters (``--stats``) name the
+firmware, the calibration and the digest of its tables.
+
+The task runs once per received ``PLANT_SENSORS`` frame (in lockstep, once per plant
+tick: the sensor frame, or the group markers a fault inserter put around a tick it
+changed, :mod:`hil.bus.lockstep`), with every frame received since the previous run (the
+CAN driver's receive queue), and sends what the task returns, ``ECU_DAMPER_CMD`` last, so
+that on the bus a tick's status frame always precedes the command the plant waits for:
+one command per sensor frame, valid or not, in both modes. In realtime mode the task
+also runs on the 1 ms timer when no sensor frame arrived within 1.5 periods of the last
+run, so the firmware sees the missing frame (its state machine counts it, and DEGRADED
+and FAILSAFE come on time); such a run sends its ``ECU_STATUS`` when one is due (every
+10th run, its period) but no ``ECU_DAMPER_CMD``: there is no sensor frame to answer, and
+the plant's damper driver times out on its own (10 ms). So no command goes out before
+the first sensor frame, nor after the last.
 Frame timestamps: in lockstep, the sensor frame's time (the epoch plus simulated time,
 :mod:`hil.bus.lockstep`) plus half a period; in realtime, wall time. The node exits on
 SIGINT/SIGTERM, or when the plant reports ``PLANT_STATUS.State = FINISHED``.
@@ -41,7 +53,7 @@ from pathlib import Path
 
 import can
 
-from firmware_py.ecu import EcuState, ecu_init, ecu_step
+from firmware_py.ecu import EcuState
 from firmware_py.messages import (
     ECU_DAMPER_CMD_FRAME_ID,
     PLANT_SENSORS_FRAME_ID,
@@ -52,11 +64,12 @@ from firmware_py.messages import (
     unpack_plant_status,
 )
 from hil.bus.config import add_bus_arguments, bus_config, open_bus_from_args
-from hil.bus.lockstep import MARKER_IDS, GroupTracker, is_marker
+from hil.bus.lockstep import MARKER_IDS, MODES, MODES_HELP, GroupTracker, is_marker
 from hil.nodes.gcpause import no_gc_pauses
+from hil.twin.backends import DEFAULT_BACKEND, ECU_BACKENDS, FirmwareError, PythonFirmware, open_firmware
+from hil.twin.calibration import CALIBRATIONS, DEFAULT_CALIBRATION, CalibrationError, load_calibration
 
 CONTEXT = "ECU"
-MODES = ("lockstep", "realtime")
 PERIOD_S = 0.001
 ANSWER_OFFSET_S = 0.0005
 MISSING_AFTER_PERIODS = 1.5
@@ -69,16 +82,26 @@ RX_QUEUE_LENGTH = 64
 
 
 class EcuNode:
-    """The firmware's task on ``bus``; sets the bus's receive filters (module docstring)."""
+    """The firmware's task on ``bus``; sets the bus's receive filters (module docstring).
 
-    def __init__(self, bus: can.BusABC, mode: str = "lockstep"):
+    ``firmware`` is a backend of :func:`hil.twin.backends.open_firmware` (default: the
+    Python firmware on the ``paper`` calibration).
+    """
+
+    def __init__(self, bus: can.BusABC, mode: str = "lockstep", firmware=None):
         self.bus = bus
         self.mode = mode
-        self.state = ecu_init()
-        self.pending: deque[tuple[int, bytes]] = deque(maxlen=RX_QUEUE_LENGTH)
+        if firmware is None:
+            firmware = PythonFirmware(load_calibration(DEFAULT_CALIBRATION))
+        self.firmware = firmware
+        self.state = firmware.ecu_init()
+        #: the receive queue: the driver's FIFO, or the firmware's own limit (PIL: its harness buffer)
+        self.rx_queue_length = min(RX_QUEUE_LENGTH, firmware.rx_capacity or RX_QUEUE_LENGTH)
+        self.pending: deque[tuple[int, bytes]] = deque(maxlen=self.rx_queue_length)
         self.rx_ignored = 0  # error, remote, extended or unknown frames that reached receive()
         self.rx_overflow = 0  # frames pushed out of a full queue
         self.tx_errors = 0  # sends refused by the bus (transmit queue full)
+        self.commands_sent = 0  # ECU_DAMPER_CMD frames the bus took
         bus.set_filters(
             [
                 {"can_id": can_id, "can_mask": STANDARD_ID_MASK, "extended": False}
@@ -109,12 +132,19 @@ class EcuNode:
                 self.bus.send(msg)
             except can.CanOperationError:
                 self.tx_errors += 1
+                continue
+            if can_id == ECU_DAMPER_CMD_FRAME_ID:
+                self.commands_sent += 1
 
-    def _run_task(self, stamp: float) -> None:
-        frames = ecu_step(self.state, list(self.pending))
+    def _run_task(self, stamp: float, answer: bool = True) -> None:
+        """One task run on the queued frames; ``answer`` false (a realtime timer run without a
+        sensor frame): the command the firmware returns is not sent, its status frame is."""
+        frames = self.firmware.ecu_step(self.state, list(self.pending))
         self.pending.clear()
         self._record_changes()
         self.steps += 1
+        if not answer:
+            frames = [f for f in frames if f[0] != ECU_DAMPER_CMD_FRAME_ID]
         self._send_all(frames, stamp)
 
     def _record_changes(self) -> None:
@@ -161,15 +191,20 @@ class EcuNode:
         )
 
     def _queue(self, can_id: int, data: bytes) -> None:
-        if len(self.pending) == RX_QUEUE_LENGTH:
+        if len(self.pending) == self.rx_queue_length:
             self.rx_overflow += 1
         self.pending.append((can_id, data))
 
     def counters(self) -> dict:
         s = self.state
+        calibration = self.firmware.calibration
         return {
             "mode": self.mode,
+            "ecu": self.firmware.name,
+            "calibration": calibration.name,
+            "calibration_digest": calibration.digest,
             "task_runs": self.steps,
+            "commands_sent": self.commands_sent,
             "finished_by_plant": self.finished,
             "state": s.state,
             "crc_err_count": s.crc_err_count,
@@ -185,8 +220,11 @@ class EcuNode:
         }
 
     def run(self) -> None:
-        with no_gc_pauses():
-            self._loop()
+        try:
+            with no_gc_pauses():
+                self._loop()
+        finally:
+            self.firmware.close()
 
     def _loop(self) -> None:
         last_run = time.perf_counter()
@@ -198,13 +236,33 @@ class EcuNode:
                 self._run_task(stamp)
                 last_run = now
             elif self.mode == "realtime" and now - last_run > MISSING_AFTER_PERIODS * PERIOD_S:
-                self._run_task(time.time())
+                self._run_task(time.time(), answer=False)  # the timer: no sensor frame to answer
                 last_run = now
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil-ecu", description=__doc__.splitlines()[0])
-    parser.add_argument("--mode", choices=MODES, default="lockstep")
+    parser.add_argument("--mode", choices=MODES, default="lockstep", help=MODES_HELP)
+    parser.add_argument(
+        "--ecu",
+        choices=ECU_BACKENDS,
+        default=DEFAULT_BACKEND,
+        help="the firmware: python (default), c (the C twin on the host, built with zig) or pil "
+        "(the C twin built for Cortex-M4 in the unicorn emulator)",
+    )
+    parser.add_argument(
+        "--calibration",
+        default=DEFAULT_CALIBRATION,
+        metavar="NAME|PATH.py",
+        help=f"the firmware's calibration: {', '.join(CALIBRATIONS)} or a generated module "
+        f"(its C calibration.h/.c beside it for --ecu c/pil); default {DEFAULT_CALIBRATION}",
+    )
+    parser.add_argument(
+        "--build-dir",
+        type=Path,
+        default=None,
+        help="where --ecu c/pil builds the C twin (default ~/.cache/mr-suspension-hil)",
+    )
     parser.add_argument("--stats", type=Path, default=None, help="write the node's counters as JSON at exit")
     parser.add_argument(
         "--events", type=Path, default=None, help="write state changes and counter steps as JSON lines"
@@ -216,8 +274,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def open_node_firmware(ecu: str, calibration: str, build_dir: Path | None = None):
+    """The firmware ``--ecu`` and ``--calibration`` name, built and checked; raises
+    :class:`hil.twin.backends.FirmwareError` or :class:`hil.twin.calibration.CalibrationError`
+    (one line) when it cannot run."""
+    firmware = open_firmware(ecu, load_calibration(calibration), build_dir)
+    try:
+        firmware.ecu_init()  # a calibration the init refuses fails here, before the bus
+    except FirmwareError:
+        firmware.close()
+        raise
+    return firmware
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    try:
+        firmware = open_node_firmware(args.ecu, args.calibration, args.build_dir)
+    except (FirmwareError, CalibrationError) as exc:
+        print(f"ecu: error: {exc}", file=sys.stderr)
+        return 2
     cfg = bus_config(
         CONTEXT, interface=getattr(args, "interface", None), channel=getattr(args, "channel", None)
     )
@@ -227,9 +303,10 @@ def main(argv=None) -> int:
     try:
         bus = open_bus_from_args(CONTEXT, args, **extra)
     except (can.CanError, ValueError, OSError) as exc:
+        firmware.close()
         print(f"ecu: error: cannot open the bus: {exc}", file=sys.stderr)
         return 1
-    node = EcuNode(bus, args.mode)
+    node = EcuNode(bus, args.mode, firmware)
     node.steps = args.first_run
     if args.events:
         node.events_file = open(args.events, "w", encoding="ascii", buffering=1)

@@ -1,4 +1,5 @@
-"""Starting, watching and stopping the node processes of a run, and placing them on CPUs."""
+"""Starting, watching and stopping the node processes of a run, placing them on CPUs, and
+choosing and preparing the ECU's firmware and calibration."""
 
 from __future__ import annotations
 
@@ -22,6 +23,33 @@ NO_OUTPUT = "(no output)"
 
 class HilRunError(RunFailed):
     """A node failed, was killed or did not start."""
+
+
+def calibration_for_model(model) -> str:
+    """The committed ECU calibration of plant model ``model``'s damper
+    (:func:`hil.twin.calibration.calibration_for_model`: ``paper`` for the paper's car,
+    ``vehicle`` for the ``vehicle`` model); :class:`HilRunError` for a damper without one."""
+    from hil.twin.calibration import CalibrationError
+    from hil.twin.calibration import calibration_for_model as committed
+
+    try:
+        return committed(model)
+    except CalibrationError as exc:
+        raise HilRunError(str(exc)) from None
+
+
+def ecu_firmware_args(ecu: str, calibration: str) -> list[str]:
+    """The ``hil-ecu`` arguments that choose its firmware and calibration."""
+    return ["--ecu", ecu, "--calibration", calibration]
+
+
+def prepare_ecu(ecu: str, calibration: str) -> None:
+    """Load the calibration and build (or find in the cache) the firmware before the ECU node
+    starts, so that its start is not a build and a failure is one line; raises
+    :class:`hil.twin.backends.FirmwareError` or :class:`hil.twin.calibration.CalibrationError`."""
+    from hil.nodes.ecu_node import open_node_firmware
+
+    open_node_firmware(ecu, calibration).close()
 
 
 def node_command(module: str, *args: str) -> list[str]:

@@ -1,446 +1,94 @@
-"""Build the C twin ``firmware_c/`` with zig from the package index, and load it with ctypes.
+"""Build the C twin ``firmware_c/`` with zig and load it with ctypes: :mod:`hil.twin.build`.
 
-The toolchain is the ``ziglang`` wheel (``python -m ziglang cc``, clang with its own libc
-and compiler-rt for every target), so no system compiler is needed. Three builds:
-
-* **host** (:func:`build_host_library`): a shared library of every ``firmware_c/*.c`` plus
-  the layout probes ``firmware_c/test/layout.c``, ``-std=c99 -Wall -Wextra -Wconversion
-  -Wsign-conversion -Werror -O2``; :class:`CTwin` loads it with ctypes.
-* **host with UBSan** (``sanitize=True``): the same with ``-fsanitize=undefined
-  -fno-sanitize-recover=all``: any undefined behaviour aborts the process with the file and
-  line (zig's ``ubsan_rt``).
-* **Cortex-M4** (:func:`build_m4_elf`): ``-target thumb-freestanding-eabihf
-  -mcpu=cortex_m4 -Os``, linked with a linker script and compiler-rt (``__aeabi_ldivmod``)
-  into an ELF; ``hil/port/pil.py`` runs it in unicorn.
-
-Outputs go into a build directory the caller names (a test's tmp directory, never the
-source tree), under a name that hashes the flags and every source and header, so an
-unchanged tree is not rebuilt. zig keeps its own object cache in its global cache
-directory (``ZIG_GLOBAL_CACHE_DIR``, default ``~/.cache/zig``). A failing build raises
-:class:`BuildError` with one line: the compiler's first error.
+The build and the bindings live in :mod:`hil.twin.build`, below the ECU node that runs
+them (``hil-ecu --ecu c``); this module re-exports their names for the port tools, the
+tests and the benchmarks (``from hil.port import build_c``).
 """
 
 from __future__ import annotations
 
-import ctypes
-import hashlib
-import importlib.util
-import os
-import subprocess
-import sys
-from pathlib import Path
-
-from hil.port.footprint import parse_c_type, struct_registry
-
-REPO_DIR = Path(__file__).resolve().parents[2]
-FIRMWARE_C_DIR = REPO_DIR / "firmware_c"
-LAYOUT_SOURCE = FIRMWARE_C_DIR / "test" / "layout.c"
-ZIG = (sys.executable, "-m", "ziglang")
-ZIG_PACKAGE = "ziglang"
-
-C_STANDARD_AND_WARNINGS = (
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Wconversion",
-    "-Wsign-conversion",
-    "-Werror",
-)
-HOST_FLAGS = ("-O2", "-shared", "-fPIC")
-UBSAN_FLAGS = ("-O1", "-g", "-shared", "-fPIC", "-fsanitize=undefined", "-fno-sanitize-recover=all")
-M4_TARGET = ("-target", "thumb-freestanding-eabihf", "-mcpu=cortex_m4")
-M4_FLAGS = ("-Os", "-g", "-ffreestanding", "-fno-unwind-tables", "-fno-asynchronous-unwind-tables")
-BUILD_TIMEOUT_S = 600
-HASH_CHARS = 16
-
-CAN_FD_MAX_DLEN = 64
-TX_CAPACITY = 2  # ECU_TX_MAX_FRAMES
-
-
-class BuildError(RuntimeError):
-    """zig is missing or the compiler or linker failed (the message is one line)."""
-
-
-def zig_missing_reason() -> str | None:
-    """None when ``python -m ziglang`` can run, else why not (one line)."""
-    if importlib.util.find_spec(ZIG_PACKAGE) is None:
-        return (
-            "the C toolchain is not installed: pip install ziglang "
-            "(pyproject.toml [project.optional-dependencies] test)"
-        )
-    return None
-
-
-def firmware_sources() -> list[Path]:
-    """Every C source of the twin (``firmware_c/*.c``), sorted."""
-    return sorted(FIRMWARE_C_DIR.glob("*.c"))
-
-
-def _inputs_digest(flags, sources) -> str:
-    h = hashlib.sha256()
-    for item in flags:
-        h.update(item.encode() + b"\0")
-    files = sorted(set(sources) | set(FIRMWARE_C_DIR.rglob("*.h")) | set(FIRMWARE_C_DIR.rglob("*.ld")))
-    for path in files:
-        h.update(str(path.relative_to(REPO_DIR)).encode() + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()[:HASH_CHARS]
-
-
-def _first_error(text: str) -> str:
-    lines = [line.strip() for line in text.splitlines() if line.strip()]
-    for line in lines:
-        if "error" in line.lower():
-            return line
-    return lines[0] if lines else "no compiler output"
-
-
-def run_zig_cc(args, cwd: Path) -> None:
-    """Run ``python -m ziglang cc ARGS``; raise :class:`BuildError` (one line) on failure."""
-    reason = zig_missing_reason()
-    if reason is not None:
-        raise BuildError(reason)
-    env = dict(os.environ)
-    env.setdefault("ZIG_LOCAL_CACHE_DIR", str(Path(cwd) / "zig-cache"))
-    try:
-        proc = subprocess.run(
-            [*ZIG, "cc", *args],
-            cwd=cwd,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=BUILD_TIMEOUT_S,
-            check=False,
-        )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise BuildError(f"zig cc did not run: {exc}") from exc
-    if proc.returncode != 0:
-        raise BuildError(f"zig cc failed: {_first_error(proc.stderr + proc.stdout)}")
-
-
-def _build(build_dir: Path, stem: str, suffix: str, flags, sources) -> Path:
-    build_dir = Path(build_dir)
-    if build_dir.resolve().is_relative_to(REPO_DIR.resolve()) and not build_dir.resolve().is_relative_to(
-        (REPO_DIR / "build").resolve()
-    ):
-        raise BuildError(f"build directory {build_dir} is inside the source tree (use a tmp or build/ dir)")
-    build_dir.mkdir(parents=True, exist_ok=True)
-    out = build_dir / f"{stem}-{_inputs_digest(flags, sources)}{suffix}"
-    if out.exists():
-        return out
-    tmp = out.with_name(out.name + f".tmp{os.getpid()}")
-    args = [*flags, "-I", str(FIRMWARE_C_DIR), "-o", str(tmp), *(str(s) for s in sources)]
-    run_zig_cc(args, build_dir)
-    os.replace(tmp, out)
-    return out
-
-
-def host_compile_flags(sanitize: bool = False) -> tuple[str, ...]:
-    """Flags of the host shared library (with UBSan when ``sanitize``)."""
-    return (*C_STANDARD_AND_WARNINGS, *(UBSAN_FLAGS if sanitize else HOST_FLAGS))
-
-
-def m4_compile_flags(linker_script: Path) -> tuple[str, ...]:
-    """Flags of the Cortex-M4 ELF (compiler-rt linked for the 64-bit division)."""
-    return (*M4_TARGET, *C_STANDARD_AND_WARNINGS, *M4_FLAGS, f"-Wl,-T,{linker_script}")
-
-
-def build_host_library(build_dir: Path, sanitize: bool = False) -> Path:
-    """Build (or reuse) the host shared library of the twin; return its path."""
-    stem = "libfirmware_c_ubsan" if sanitize else "libfirmware_c"
-    return _build(build_dir, stem, ".so", host_compile_flags(sanitize), [*firmware_sources(), LAYOUT_SOURCE])
-
-
-def build_m4_elf(build_dir: Path, extra_sources, linker_script: Path, stem: str = "firmware_c_m4") -> Path:
-    """Build (or reuse) a Cortex-M4 ELF of the twin plus ``extra_sources`` (a harness)."""
-    sources = [*firmware_sources(), *extra_sources]
-    return _build(build_dir, stem, ".elf", m4_compile_flags(linker_script), sources)
-
-
-# --- ctypes view of the structs ------------------------------------------------------------
-
-_PRIMITIVES = {
-    "bool": ctypes.c_bool,
-    "uint8_t": ctypes.c_uint8,
-    "int8_t": ctypes.c_int8,
-    "uint16_t": ctypes.c_uint16,
-    "int16_t": ctypes.c_int16,
-    "uint32_t": ctypes.c_uint32,
-    "int32_t": ctypes.c_int32,
-    "uint64_t": ctypes.c_uint64,
-    "int64_t": ctypes.c_int64,
-}
-
-
-def ctypes_struct(c_name: str, pointer_type=ctypes.c_void_p, _cache: dict | None = None):
-    """A ``ctypes.Structure`` laid out from the firmware class of C name ``c_name``'s ``C_TYPES``.
-
-    Pointers become ``pointer_type`` (``c_void_p`` on the host, ``c_uint32`` for the
-    Cortex-M4's 32-bit pointers): the layout rules are then the compiler's own.
-    """
-    cache = {} if _cache is None else _cache
-    key = (c_name, pointer_type)
-    if key in cache:
-        return cache[key]
-    cls = struct_registry()[c_name]
-    fields = []
-    for name, c_type in cls.C_TYPES.items():
-        base, is_pointer, count = parse_c_type(c_type)
-        if is_pointer:
-            ctype = pointer_type
-        elif base in _PRIMITIVES:
-            ctype = _PRIMITIVES[base]
-        else:
-            ctype = ctypes_struct(base, pointer_type, cache)
-        if "[" in c_type:
-            ctype = ctype * count
-        fields.append((name, ctype))
-    struct = type(c_name, (ctypes.Structure,), {"_fields_": fields})
-    cache[key] = struct
-    return struct
-
-
-class CanFrame(ctypes.Structure):
-    """``can_frame_t`` (fw_types.h): SocketCAN ``struct canfd_frame`` layout, 72 bytes."""
-
-    _fields_ = [
-        ("can_id", ctypes.c_uint32),
-        ("len", ctypes.c_uint8),
-        ("flags", ctypes.c_uint8),
-        ("res0", ctypes.c_uint8),
-        ("res1", ctypes.c_uint8),
-        ("data", ctypes.c_uint8 * CAN_FD_MAX_DLEN),
-    ]
-
-
-def frames_to_c(frames) -> ctypes.Array:
-    """``[(can_id, bytes)]`` as a ``can_frame_t`` array (payloads longer than 64 bytes cut,
-    with ``len`` kept at the true length up to 255, so the ECU sees a wrong length)."""
-    array = (CanFrame * max(len(frames), 1))()
-    for i, (can_id, data) in enumerate(frames):
-        array[i].can_id = can_id & 0xFFFFFFFF
-        array[i].len = min(len(data), 255)
-        payload = bytes(data[:CAN_FD_MAX_DLEN])
-        ctypes.memmove(array[i].data, payload, len(payload))
-    return array
-
-
-def frames_from_c(array, count: int) -> list:
-    """The first ``count`` frames of a ``can_frame_t`` array as ``[(can_id, bytes)]``."""
-    return [(array[i].can_id, bytes(array[i].data[: array[i].len])) for i in range(count)]
-
-
-CONSTANT_FIELDS = frozenset({"skyhook", "current_gen"})
-
-
-def flatten_struct(obj, prefix: str = "", skip=frozenset()) -> dict:
-    """A ctypes struct as ``{column: int}``, named as ``hil.port.vectors`` names the Python's."""
-    out = {}
-    for name, _ctype in obj._fields_:
-        if name in skip:
-            continue
-        value = getattr(obj, name)
-        key = f"{prefix}{name}"
-        if isinstance(value, ctypes.Structure):
-            out.update(flatten_struct(value, f"{key}."))
-        elif isinstance(value, ctypes.Array):
-            for i, v in enumerate(value):
-                out[f"{key}_{i}"] = int(v)
-        else:
-            out[key] = int(value)
-    return out
-
-
-#: ``(argtypes, restype)`` of the twin's functions that the tests call, by name.
-def _signatures(state_t, trace_t, cg_t, sk_t, check_t, protect_t, config_t) -> dict:
-    c = ctypes
-    p = c.POINTER
-    return {
-        "ecu_init": ([p(state_t)], c.c_int),
-        "ecu_reset": ([p(state_t)], c.c_int),
-        "ecu_step": (
-            [p(state_t), p(CanFrame), c.c_size_t, p(CanFrame), c.c_size_t, p(c.c_size_t), p(trace_t)],
-            c.c_int,
-        ),
-        "skyhook_init_i32": ([p(sk_t), c.c_int32, c.c_int32], c.c_int32),
-        "skyhook_force_i32": ([p(sk_t), c.c_int16, c.c_int16], c.c_int32),
-        "current_gen_segment_i32": ([p(cg_t), c.c_int32, p(c.c_int32)], c.c_uint16),
-        "current_gen_forces_i32": ([p(cg_t), c.c_int32, p(c.c_int32)], None),
-        "current_gen_eq35_i32": ([p(cg_t), c.c_int32, c.c_int32, p(c.c_uint8)], c.c_uint16),
-        "current_gen_blend_i32": ([p(cg_t), c.c_uint16, c.c_int32, p(c.c_uint8)], c.c_uint16),
-        "current_gen_i32": ([p(cg_t), c.c_int32, c.c_int32, p(c.c_uint8)], c.c_uint16),
-        "current_gen_init_i32": (
-            [p(cg_t), c.c_uint16, c.c_uint16, p(c.c_int16), p(c.c_uint16), p(c.c_int32), c.c_uint16],
-            c.c_int32,
-        ),
-        "crc_calculate_crc8h2f": ([p(c.c_uint8), c.c_uint32, c.c_uint32, c.c_uint8, c.c_bool], c.c_uint8),
-        "e2e_p02_protect_reset": ([p(protect_t)], c.c_uint8),
-        "e2e_p02_check_reset": ([p(check_t)], c.c_uint8),
-        "e2e_p02_compute_crc": ([p(config_t), p(c.c_uint8), c.c_uint8], c.c_uint8),
-        "e2e_p02_protect": ([p(config_t), p(protect_t), p(c.c_uint8), c.c_uint16], c.c_uint8),
-        "e2e_p02_check": ([p(config_t), p(check_t), p(c.c_uint8), c.c_uint16], c.c_uint8),
-        "e2e_p02_map_status_to_sm": ([c.c_uint8, c.c_uint8, c.c_bool], c.c_uint8),
-        "put_bits_le": ([p(c.c_uint8), c.c_uint16, c.c_uint8, c.c_uint64], None),
-        "get_bits_le": ([p(c.c_uint8), c.c_uint16, c.c_uint8], c.c_uint64),
-        "get_bits_le_signed": ([p(c.c_uint8), c.c_uint16, c.c_uint8], c.c_int32),
-    }
-
-
-#: Fixed-point helpers: ``name: (argtypes, restype)``.
-FIXED_POINT_SIGNATURES = {
-    "ssat": ((ctypes.c_int64, ctypes.c_uint32), ctypes.c_int32),
-    "usat": ((ctypes.c_int64, ctypes.c_uint32), ctypes.c_uint32),
-    "sat_int16": ((ctypes.c_int32,), ctypes.c_int16),
-    "sat_q15": ((ctypes.c_int32,), ctypes.c_int16),
-    "sat_int32": ((ctypes.c_int64,), ctypes.c_int32),
-    "sat_uint16": ((ctypes.c_int32,), ctypes.c_uint16),
-    "sat_uint8": ((ctypes.c_int32,), ctypes.c_uint8),
-    "clamp": ((ctypes.c_int32, ctypes.c_int32, ctypes.c_int32), ctypes.c_int32),
-    "wrap_uint8": ((ctypes.c_int64,), ctypes.c_uint8),
-    "wrap_uint16": ((ctypes.c_int64,), ctypes.c_uint16),
-    "wrap_uint32": ((ctypes.c_int64,), ctypes.c_uint32),
-    "wrap_int16": ((ctypes.c_int64,), ctypes.c_int16),
-    "wrap_int32": ((ctypes.c_int64,), ctypes.c_int32),
-    "sign_extend": ((ctypes.c_uint32, ctypes.c_uint32), ctypes.c_int32),
-    "div_trunc": ((ctypes.c_int32, ctypes.c_int32), ctypes.c_int32),
-    "mod_trunc": ((ctypes.c_int32, ctypes.c_int32), ctypes.c_int32),
-    "mul_i32": ((ctypes.c_int32, ctypes.c_int32), ctypes.c_int32),
-    "mul_i32_i64": ((ctypes.c_int32, ctypes.c_int32), ctypes.c_int64),
-    "div_trunc_i64": ((ctypes.c_int64, ctypes.c_int32), ctypes.c_int64),
-    "asr": ((ctypes.c_int64, ctypes.c_uint32), ctypes.c_int64),
-    "round_shift": ((ctypes.c_int64, ctypes.c_uint32), ctypes.c_int64),
-    "mul_q15": ((ctypes.c_int16, ctypes.c_int16), ctypes.c_int16),
-    "mul_q31": ((ctypes.c_int32, ctypes.c_int32), ctypes.c_int32),
-    "add_q15": ((ctypes.c_int16, ctypes.c_int16), ctypes.c_int16),
-    "sub_q15": ((ctypes.c_int16, ctypes.c_int16), ctypes.c_int16),
-    "add_sat_int32": ((ctypes.c_int32, ctypes.c_int32), ctypes.c_int32),
-    "sub_sat_int32": ((ctypes.c_int32, ctypes.c_int32), ctypes.c_int32),
-    "neg_sat_int32": ((ctypes.c_int32,), ctypes.c_int32),
-    "abs_q15": ((ctypes.c_int16,), ctypes.c_int16),
-    "neg_q15": ((ctypes.c_int16,), ctypes.c_int16),
-    "inc_sat_uint16": ((ctypes.c_uint16,), ctypes.c_uint16),
-    "inc_sat_uint8": ((ctypes.c_uint8,), ctypes.c_uint8),
-}
-
-#: Layout probes of ``firmware_c/test/layout.c``: ``twin_sizeof_<C type name>``.
-LAYOUT_TYPES = (
-    "can_frame_t",
-    "E2E_P02ConfigType",
-    "E2E_P02ProtectStateType",
-    "E2E_P02CheckStateType",
-    "plant_sensors_t",
-    "ecu_damper_cmd_t",
-    "ecu_status_t",
-    "plant_status_t",
-    "skyhook_instance_i32",
-    "current_gen_instance_i32",
-    "ecu_state_t",
-    "ecu_trace_t",
+from hil.twin.build import (
+    BUILD_TIMEOUT_S,
+    C_STANDARD_AND_WARNINGS,
+    CACHE_SUBDIR,
+    CALIBRATION_FILES,
+    CAN_FD_MAX_DLEN,
+    CONSTANT_FIELDS,
+    FIRMWARE_C_DIR,
+    FIRMWARE_MODULES,
+    FIXED_POINT_SIGNATURES,
+    HASH_CHARS,
+    HOST_FLAGS,
+    LAYOUT_SOURCE,
+    LAYOUT_TYPES,
+    M4_FLAGS,
+    M4_TARGET,
+    REPO_DIR,
+    TX_CAPACITY,
+    UBSAN_FLAGS,
+    ZIG,
+    ZIG_PACKAGE,
+    BuildError,
+    CanFrame,
+    CTwin,
+    build_host_library,
+    build_m4_elf,
+    calibration_c_files,
+    ctypes_struct,
+    default_build_dir,
+    firmware_sources,
+    flatten_struct,
+    frames_from_c,
+    frames_to_c,
+    host_compile_flags,
+    load_host,
+    m4_compile_flags,
+    parse_c_type,
+    run_zig_cc,
+    source_root,
+    struct_registry,
+    zig_missing_reason,
 )
 
-
-class CTwin:
-    """The host library of the twin, loaded with ctypes, with a Python-shaped ECU interface.
-
-    :meth:`ecu_init` returns a state (a ``ctypes`` ``ecu_state_t``); :meth:`ecu_step` takes
-    and returns frames as ``[(can_id, bytes)]`` and fills :attr:`trace`, as
-    ``firmware_py.ecu.ecu_step`` does; :meth:`fields` flattens the trace and the state as
-    ``hil.port.vectors`` flattens the Python's, so the two compare as dicts.
-    """
-
-    def __init__(self, path: Path) -> None:
-        self.path = Path(path)
-        self.lib = ctypes.CDLL(str(self.path))
-        cache: dict = {}
-        self.state_t = ctypes_struct("ecu_state_t", ctypes.c_void_p, cache)
-        self.trace_t = ctypes_struct("ecu_trace_t", ctypes.c_void_p, cache)
-        self.cg_t = ctypes_struct("current_gen_instance_i32", ctypes.c_void_p, cache)
-        self.sk_t = ctypes_struct("skyhook_instance_i32", ctypes.c_void_p, cache)
-        self.check_t = ctypes_struct("E2E_P02CheckStateType", ctypes.c_void_p, cache)
-        self.protect_t = ctypes_struct("E2E_P02ProtectStateType", ctypes.c_void_p, cache)
-        self.config_t = ctypes_struct("E2E_P02ConfigType", ctypes.c_void_p, cache)
-        self.struct_types = {"can_frame_t": CanFrame}
-        for name in LAYOUT_TYPES[1:]:
-            self.struct_types[name] = ctypes_struct(name, ctypes.c_void_p, cache)
-        sigs = _signatures(
-            self.state_t, self.trace_t, self.cg_t, self.sk_t, self.check_t, self.protect_t, self.config_t
-        )
-        sigs.update({k: (list(a), r) for k, (a, r) in FIXED_POINT_SIGNATURES.items()})
-        p = ctypes.POINTER
-        for message in ("plant_sensors_t", "ecu_damper_cmd_t", "ecu_status_t", "plant_status_t"):
-            msg_t = self.struct_types[message]
-            stem = message[: -len("_t")]
-            sigs[f"pack_{stem}"] = ([p(msg_t), p(ctypes.c_uint8), ctypes.c_size_t], ctypes.c_int)
-            sigs[f"unpack_{stem}"] = ([p(ctypes.c_uint8), ctypes.c_size_t, p(msg_t)], ctypes.c_int)
-            sigs[f"{stem}_init"] = ([p(msg_t)], None)
-        for name, (argtypes, restype) in sigs.items():
-            fn = getattr(self.lib, name)
-            fn.argtypes = argtypes
-            fn.restype = restype
-        self.trace = self.trace_t()
-        self._tx = (CanFrame * TX_CAPACITY)()
-        self._n_tx = ctypes.c_size_t(0)
-        self._edge_state = None
-
-    def sizeof(self, c_name: str) -> int:
-        """``sizeof`` of a type as the compiler laid it out (``twin_sizeof_<name>``)."""
-        return ctypes.c_uint32.in_dll(self.lib, f"twin_sizeof_{c_name}").value
-
-    def table(self, name: str, ctype, count: int) -> list:
-        """A ``const`` table of the library (``CAL_FORCE_MN``, ``CRC8H2F_TABLE``, ...), flat."""
-        return list((ctype * count).in_dll(self.lib, name))
-
-    def config(self, name: str):
-        """An ``E2E_P02ConfigType`` object of the library (``E2E_CONFIG_PLANT_SENSORS``, ...)."""
-        return self.config_t.in_dll(self.lib, name)
-
-    def ecu_init(self):
-        state = self.state_t()
-        rc = self.lib.ecu_init(ctypes.byref(state))
-        if rc != 0:
-            raise BuildError(f"ecu_init returned {rc}")
-        return state
-
-    def ecu_step(self, state, rx_frames) -> list:
-        rx = frames_to_c(rx_frames)
-        rc = self.lib.ecu_step(
-            ctypes.byref(state),
-            rx,
-            len(rx_frames),
-            self._tx,
-            TX_CAPACITY,
-            ctypes.byref(self._n_tx),
-            ctypes.byref(self.trace),
-        )
-        if rc != 0:
-            raise BuildError(f"ecu_step returned {rc}")
-        return frames_from_c(self._tx, self._n_tx.value)
-
-    def fields(self, state) -> dict:
-        """Trace and state of the last tick, as ``vectors.trace_fields`` and ``state_fields``."""
-        out = flatten_struct(self.trace)
-        out.update(flatten_struct(state, "state.", CONSTANT_FIELDS))
-        return out
-
-    def call(self, function: str, *inputs) -> tuple:
-        """One edge-case call (``skyhook_force_i32``, ``current_gen_*``) on ``ecu_init``'s
-        instances; returns what the Python function returns (a tuple)."""
-        if self._edge_state is None:
-            self._edge_state = self.ecu_init()
-        st = self._edge_state
-        out = ctypes.c_int32(0)
-        flag = ctypes.c_uint8(0)
-        fn = getattr(self.lib, function)
-        if function == "skyhook_force_i32":
-            return (fn(ctypes.byref(st.skyhook), *inputs),)
-        if function == "current_gen_segment_i32":
-            j = fn(ctypes.byref(st.current_gen), *inputs, ctypes.byref(out))
-            return (j, out.value)
-        if function in ("current_gen_i32", "current_gen_eq35_i32", "current_gen_blend_i32"):
-            value = fn(ctypes.byref(st.current_gen), *inputs, ctypes.byref(flag))
-            return (value, flag.value)
-        raise BuildError(f"no edge-case call for {function}")
-
-
-def load_host(build_dir: Path, sanitize: bool = False) -> CTwin:
-    """Build (or reuse) the host library and load it."""
-    return CTwin(build_host_library(build_dir, sanitize))
+__all__ = [
+    "BUILD_TIMEOUT_S",
+    "C_STANDARD_AND_WARNINGS",
+    "CACHE_SUBDIR",
+    "CALIBRATION_FILES",
+    "CAN_FD_MAX_DLEN",
+    "CONSTANT_FIELDS",
+    "FIRMWARE_C_DIR",
+    "FIRMWARE_MODULES",
+    "FIXED_POINT_SIGNATURES",
+    "HASH_CHARS",
+    "HOST_FLAGS",
+    "LAYOUT_SOURCE",
+    "LAYOUT_TYPES",
+    "M4_FLAGS",
+    "M4_TARGET",
+    "REPO_DIR",
+    "TX_CAPACITY",
+    "UBSAN_FLAGS",
+    "ZIG",
+    "ZIG_PACKAGE",
+    "BuildError",
+    "CTwin",
+    "CanFrame",
+    "build_host_library",
+    "build_m4_elf",
+    "calibration_c_files",
+    "ctypes_struct",
+    "default_build_dir",
+    "firmware_sources",
+    "flatten_struct",
+    "frames_from_c",
+    "frames_to_c",
+    "host_compile_flags",
+    "load_host",
+    "m4_compile_flags",
+    "parse_c_type",
+    "run_zig_cc",
+    "source_root",
+    "struct_registry",
+    "zig_missing_reason",
+]

@@ -57,14 +57,14 @@ import ast
 import contextlib
 import importlib
 import os
-import re
 import statistics
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hil.twin.build import FIRMWARE_MODULES, parse_c_type, struct_registry  # noqa: F401 (re-exported)
+
 FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware_py"
-FIRMWARE_MODULES = ("ecu", "skyhook", "current_generator", "e2e", "messages", "calibration")
 
 #: (size, alignment) in bytes of the primitive C types on a 32-bit ARM EABI target.
 PRIMITIVE_C_TYPES = {
@@ -93,8 +93,6 @@ COUNTED_HELPERS = {
 }
 OPERATIONS = ("mul_32", "mul_32x32_64", "div_32", "div_64_32")
 
-_ARRAY_RE = re.compile(r"\[(\d+)\]")
-
 
 class FootprintError(ValueError):
     """A C type in a ``C_TYPES`` declaration is unknown to the layout rules."""
@@ -108,30 +106,6 @@ class StructLayout:
     size: int
     align: int
     members: list = field(default_factory=list)
-
-
-def struct_registry() -> dict:
-    """Every class with ``C_TYPE_NAME`` and ``C_TYPES`` in the firmware modules, by C name."""
-    out = {}
-    for name in FIRMWARE_MODULES:
-        module = importlib.import_module(f"firmware_py.{name}")
-        for obj in vars(module).values():
-            if isinstance(obj, type) and hasattr(obj, "C_TYPE_NAME") and hasattr(obj, "C_TYPES"):
-                out[obj.C_TYPE_NAME] = obj
-    return out
-
-
-def parse_c_type(c_type: str) -> tuple[str, bool, int]:
-    """``(base, is_pointer, element_count)`` of a declaration such as ``const int16_t[4]``."""
-    text = c_type.replace("const ", "").strip()
-    dims = [int(d) for d in _ARRAY_RE.findall(text)]
-    text = _ARRAY_RE.sub("", text).strip()
-    is_pointer = text.endswith("*")
-    base = text.rstrip("*").strip()
-    count = 1
-    for d in dims:
-        count *= d
-    return base, is_pointer, count
 
 
 def type_size_align(c_type: str, registry: dict | None = None) -> tuple[int, int]:

@@ -5,25 +5,86 @@ exactly once). :func:`run_mutant` copies ``firmware_c/`` into a temporary direct
 applies the mutant, builds the host library there with ``hil.port.build_c``'s compiler
 driver and flags (never in the source tree), and replays the committed vector sets
 (``roll``, ``faults``) with the comparison of the back-to-back tests
-(``hil.port.vectors.compare_ticks`` and ``compare_edge_cases``). A mutant is *killed* by
-the first set that mismatches (or by its build failing), otherwise it *survives*.
+(``hil.port.vectors.compare_ticks`` and ``compare_edge_cases``), and the ``init`` set: the
+current generator's init on the hand-made tables of :data:`INIT_CASES` (a good map, each
+shape the init must refuse, each other error), compared with the Python's return code. A
+mutant is *killed* by the first set that mismatches (or by its build failing), otherwise
+it *survives*.
 ``bench/mutation_score.py`` runs the whole list and prints the score;
 ``tests/test_mutants.py`` runs the planted ones.
 """
 
 from __future__ import annotations
 
+import ctypes
 import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from firmware_py import current_generator as cg
 from hil.port import build_c, vectors
 
 KILLED_BY_BUILD = "build"
 SURVIVED = "survived"
-SETS = vectors.VECTOR_SETS
+INIT_SET = "init"
+SETS = (*vectors.VECTOR_SETS, INIT_SET)
 LIB_NAME = "libmutant.so"
+
+#: ``(case, velocity_raw, current_ma, force_mn rows, blend_velocity_raw)`` for
+#: ``current_gen_init_i32``: what it must accept and every kind of table it must refuse.
+_GRID = (-10, 0, 10)
+_CURRENTS = (0, 3000)
+INIT_CASES = (
+    ("ok", _GRID, _CURRENTS, ((-5, 0, 5), (-9, 0, 9)), 10),
+    ("ok_equal_curves", _GRID, _CURRENTS, ((-5, 0, 5), (-5, 0, 5)), 10),
+    ("size_one_curve", _GRID, (0,), ((-5, 0, 5),), 10),
+    ("order_velocity", (0, 0, 10), _CURRENTS, ((-5, 0, 5), (-9, 0, 9)), 10),
+    ("order_current", _GRID, (3000, 3000), ((-5, 0, 5), (-9, 0, 9)), 10),
+    ("range_force", _GRID, _CURRENTS, ((-5, 0, 1 << 30), (-9, 0, 9)), 10),
+    ("range_blend", _GRID, _CURRENTS, ((-5, 0, 5), (-9, 0, 9)), 40000),
+    ("shape_force_at_zero_velocity", _GRID, _CURRENTS, ((-5, 1, 5), (-9, 1, 9)), 10),
+    ("shape_wrong_sign", (5, 10, 20), _CURRENTS, ((-1, 2, 5), (0, 3, 9)), 10),
+    ("shape_falls_with_velocity", (0, 5, 10), _CURRENTS, ((0, 7, 6), (0, 9, 9)), 10),
+    ("shape_bump_weaker_than_lower_current", _GRID, _CURRENTS, ((-5, 0, 5), (-9, 0, 4)), 10),
+    ("shape_rebound_weaker_than_lower_current", _GRID, _CURRENTS, ((-5, 0, 5), (-4, 0, 9)), 10),
+)
+
+
+def init_codes_python() -> dict:
+    """``{case: code}`` of ``firmware_py``'s ``current_gen_init_i32`` on :data:`INIT_CASES`."""
+    out = {}
+    for case, v, i, f, vb in INIT_CASES:
+        out[case] = cg.current_gen_init_i32(cg.CurrentGenInstanceI32(), len(v), len(i), v, i, f, vb)
+    return out
+
+
+def init_codes_c(twin) -> dict:
+    """The same from a C twin's ``current_gen_init_i32`` (``build_c.CTwin``)."""
+    out = {}
+    for case, v, i, f, vb in INIT_CASES:
+        nv, nc = len(v), len(i)
+        flat = [x for row in f for x in row]
+        out[case] = twin.lib.current_gen_init_i32(
+            ctypes.byref(twin.cg_t()),
+            nv,
+            nc,
+            (ctypes.c_int16 * nv)(*v),
+            (ctypes.c_uint16 * nc)(*i),
+            (ctypes.c_int32 * len(flat))(*flat),
+            min(vb, 0xFFFF),
+        )
+    return out
+
+
+def compare_init_cases(twin) -> int:
+    """Raise ``vectors.VectorMismatch`` when the twin's init codes differ from the Python's;
+    returns the number of cases."""
+    expected, got = init_codes_python(), init_codes_c(twin)
+    for case, code in expected.items():
+        if got[case] != code:
+            raise vectors.VectorMismatch(f"init case {case}: code {got[case]}, expected {code}")
+    return len(expected)
 
 
 @dataclass(frozen=True)
@@ -305,6 +366,20 @@ MUTANTS = (
         "curves' currents, the blend only scales down), which is exactly the clamp range",
     ),
     _m(
+        "init_rebound_order_unchecked",
+        "current_generator.c",
+        "if ((v >= 0 && f < below) || (v <= 0 && f > below)) {",
+        "if (v >= 0 && f < below) {",
+        "init accepts a map whose rebound force falls with the current",
+    ),
+    _m(
+        "init_velocity_step_tolerant",
+        "current_generator.c",
+        "if (j > 0u && f < row[j - 1u]) {",
+        "if (j > 0u && f < row[j - 1u] - 1) {",
+        "init accepts a curve that falls by 1 mN with velocity",
+    ),
+    _m(
         "eq35_rounding_dropped",
         "current_generator.c",
         "numerator = mul_i32_i64(target - forces[k], step_ma) + (span >> 1);",
@@ -404,6 +479,12 @@ def replay_sets(twin, sets=SETS) -> list[str]:
     first file of it that does); empty when every set replays bit-exactly."""
     killers = []
     for name in sets:
+        if name == INIT_SET:
+            try:
+                compare_init_cases(twin)
+            except vectors.VectorMismatch:
+                killers.append(f"{INIT_SET}/cases")
+            continue
         directory = vectors.set_dir(name)
         for kind, compare in (("edge_cases", vectors.compare_edge_cases), ("ticks", vectors.compare_ticks)):
             try:

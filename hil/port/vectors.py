@@ -264,6 +264,12 @@ ticks.csv: one row per ecu_step of the SIL run, in order, from power-on (ecu_ini
                           3 ABOVE_MAX) | 4 when the low-velocity blend applied;
                           255 outside RUN/DEGRADED (not controlled)
   current_ma_c            command after the clamp, mA (the ECU_DAMPER_CMD value)
+  cg_segment_c            current generator: velocity segment j of damper_vel_raw_c
+  cg_curve_c              lower of the two curves eq 35 interpolates between (k, k + 1)
+  cg_weight_q15_c         weight of damper_vel_raw_c in segment j, q15 (0..32768)
+  cg_force_lo_mn_c        curve k's force at damper_vel_raw_c, int32, mN
+  cg_force_hi_mn_c        curve k + 1's force at damper_vel_raw_c, int32, mN
+                          (cg_*: 0 outside RUN/DEGRADED)
   state.<field>           ecu_state_t after the tick, without the const instances
                           (state.sensors_check.<field> etc. for nested structs)
   The trace columns are ecu_trace_t, filled by ecu_step's test hook.

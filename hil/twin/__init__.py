@@ -1,0 +1,14 @@
+"""The firmware's twins as the ECU node runs them: builds, bindings and calibrations.
+
+:mod:`hil.twin.build` builds ``firmware_c/`` with zig (host, UBSan, Cortex-M4; any
+calibration directory) and binds the host library with ctypes (``CTwin``);
+:mod:`hil.twin.pil` runs the Cortex-M4 image in unicorn (``PilTwin``);
+:mod:`hil.twin.calibration` names the committed calibrations (``paper``, ``vehicle``) and
+emulates a Python firmware build with another one (``built_with``);
+:mod:`hil.twin.backends` puts them behind the one interface the ECU node steps
+(``--ecu python|c|pil``). The port tools (:mod:`hil.port.build_c`, :mod:`hil.port.pil`,
+:mod:`hil.port.calibration`) re-export these names.
+
+May import: ``firmware_py``, :mod:`hil.bus`, :mod:`hil.errors`, :mod:`hil.files`. Not
+:mod:`hil.faults`, :mod:`hil.control`, :mod:`hil.logs` (its siblings) or anything above.
+"""

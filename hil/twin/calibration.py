@@ -1,0 +1,207 @@
+"""Which calibration a firmware runs: the registry, and a host emulation of building with one.
+
+A calibration is a generated module with the ``CAL_*`` names of
+``firmware_py/calibration.py`` (``hil calibrate``, :func:`hil.port.calibration.write_calibration`)
+and, for the C twin, a directory with the matching generated ``calibration.h`` and
+``calibration.c`` (``python -m hil.port.calibration_c DIR``). :data:`CALIBRATIONS` names the
+committed ones:
+
+* ``paper``: ``firmware_py/calibration.py`` and ``firmware_c/`` (the paper's damper);
+* ``vehicle``: ``firmware_py/calibration_vehicle.py`` and ``firmware_c/vehicle/`` (the damper
+  of the ``vehicle`` plant model).
+
+:func:`load_calibration` takes one of these names or the path of a generated module
+(``PATH.py``; its C pair is looked for in the same directory) and returns a
+:class:`Calibration` with a digest of its tables, so a run can say exactly which numbers
+its firmware ran on; :func:`calibration_for_model` names the committed calibration of a
+plant model's damper.
+
+:func:`built_with` emulates a firmware build with another calibration than
+``firmware_py/calibration.py`` (the firmware reads ``firmware_py.calibration``'s constants
+at run time, so replacing them in-process is what rebuilding would do), and
+:func:`current_generator_from` sets up a current generator on a calibration's tables.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib
+import importlib.util
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+REPO_DIR = Path(__file__).resolve().parents[2]
+FIRMWARE_C_DIR = REPO_DIR / "firmware_c"
+# Largest map: 64 curves keep the current generator's stack scratch at 256 B, CAL_FORCE_MN
+# at 10.5 kB of flash (41 breakpoints) and a corner at 65 SMULL; a 0.05 A map has 61 curves.
+CALIBRATION_MAX_CURVES = 64
+DIGEST_CHARS = 16
+
+#: Committed calibrations: name -> (Python module, C calibration directory).
+CALIBRATIONS = {
+    "paper": ("firmware_py.calibration", FIRMWARE_C_DIR),
+    "vehicle": ("firmware_py.calibration_vehicle", FIRMWARE_C_DIR / "vehicle"),
+}
+DEFAULT_CALIBRATION = "paper"
+
+
+class CalibrationError(ValueError):
+    """The damper map or a constant cannot be represented in the firmware's integer types,
+    or a calibration cannot be found or loaded."""
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """One calibration: its name, the generated module, its C directory and a digest of its tables."""
+
+    name: str
+    module: ModuleType
+    c_dir: Path
+    digest: str
+
+    @property
+    def is_build_default(self) -> bool:
+        """True for ``firmware_py/calibration.py`` itself (no emulation needed)."""
+        return self.module.__name__ == "firmware_py.calibration"
+
+
+def calibration_values(calibration) -> dict:
+    """Every ``CAL_*`` constant of a generated module or a ``calibration_tables`` dict."""
+    if isinstance(calibration, dict):
+        return {k: v for k, v in calibration.items() if k.startswith("CAL_")}
+    return {k: getattr(calibration, k) for k in dir(calibration) if k.startswith("CAL_")}
+
+
+def _plain(value):
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def tables_digest(calibration) -> str:
+    """SHA-256 (first 16 hex digits) of every ``CAL_*`` name and value, sorted by name: two
+    calibrations with the same digest have the same numbers, whatever their file's comments."""
+    h = hashlib.sha256()
+    for name, value in sorted(calibration_values(calibration).items()):
+        h.update(f"{name}={_plain(value)!r}\n".encode())
+    return h.hexdigest()[:DIGEST_CHARS]
+
+
+def _import_path(path: Path) -> ModuleType:
+    name = f"_hil_calibration_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise CalibrationError(f"{path}: not a Python module")
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # noqa: BLE001 - any failure of a user's file is one line
+        raise CalibrationError(f"{path}: cannot import: {type(exc).__name__}: {exc}") from None
+    return module
+
+
+def load_calibration(spec: str) -> Calibration:
+    """The calibration named ``spec`` (``paper``, ``vehicle``) or in the module file ``spec``
+    (``PATH.py``, C pair in its directory); :class:`CalibrationError` (one line) otherwise."""
+    if spec in CALIBRATIONS:
+        module_name, c_dir = CALIBRATIONS[spec]
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError:
+            raise CalibrationError(
+                f"calibration {spec!r}: {module_name.replace('.', '/')}.py is not there (hil calibrate)"
+            ) from None
+        name = spec
+    else:
+        path = Path(spec)
+        if path.suffix != ".py" or not path.is_file():
+            raise CalibrationError(
+                f"calibration {spec!r}: expected {', '.join(CALIBRATIONS)} or a generated PATH.py"
+            )
+        module = _import_path(path.resolve())
+        c_dir = path.resolve().parent
+        name = str(path)
+    values = calibration_values(module)
+    for needed in ("CAL_NUM_CURVES", "CAL_NUM_VELOCITY", "CAL_FORCE_MN"):
+        if needed not in values:
+            raise CalibrationError(f"calibration {name!r}: no {needed} (not a generated calibration)")
+    return Calibration(name, module, Path(c_dir), tables_digest(module))
+
+
+def calibration_for_model(model) -> str:
+    """The committed calibration of plant model ``model``'s damper (a model name, None for the
+    default ``paper``, or a :class:`plant.models.ModelConfig`): the firmware is calibrated for
+    the damper the plant has. :class:`CalibrationError` for a damper without one."""
+    from plant.models import get_model
+
+    config = get_model(model or "paper") if model is None or isinstance(model, str) else model
+    name = config.damper_name
+    if name not in CALIBRATIONS:
+        raise CalibrationError(
+            f"model {config.name!r}: its damper has no committed firmware calibration "
+            f"(committed: {', '.join(CALIBRATIONS)})"
+        )
+    return name
+
+
+@contextlib.contextmanager
+def built_with(calibration) -> Iterator[None]:
+    """Host emulation of a firmware build with another calibration than ``firmware_py/calibration.py``.
+
+    ``calibration`` is a generated calibration module (``write_calibration`` to another
+    path, then imported) or a :func:`hil.port.calibration.calibration_tables` dict. Inside
+    the context every ``CAL_*`` constant it has replaces the one of
+    ``firmware_py.calibration`` (which ``firmware_py/ecu.py`` reads at run time, so
+    ``ecu_init`` and the SIL use it), and the current generator's scratch size
+    ``CURRENT_GEN_MAX_CURVES`` is its ``CAL_NUM_CURVES``, as the C build sizes it.
+    Everything is restored on exit; the firmware's source is not changed. Not
+    thread-safe: one build at a time per process.
+    """
+    from firmware_py import calibration as cal
+    from firmware_py import current_generator
+
+    values = calibration_values(calibration)
+    num_curves = values["CAL_NUM_CURVES"]
+    if not 2 <= num_curves <= CALIBRATION_MAX_CURVES:
+        raise CalibrationError(f"{num_curves} curves: the firmware takes 2..{CALIBRATION_MAX_CURVES}")
+    missing = object()
+    saved = {k: getattr(cal, k, missing) for k in values}
+    saved_curves = current_generator.CURRENT_GEN_MAX_CURVES
+    try:
+        for k, v in values.items():
+            setattr(cal, k, v)
+        current_generator.CURRENT_GEN_MAX_CURVES = num_curves
+        yield
+    finally:
+        current_generator.CURRENT_GEN_MAX_CURVES = saved_curves
+        for k, v in saved.items():
+            if v is missing:
+                delattr(cal, k)
+            else:
+                setattr(cal, k, v)
+
+
+def current_generator_from(tables):
+    """A ``CurrentGenInstanceI32`` on the map of ``tables``: a ``calibration_tables`` dict
+    or a generated calibration module. Call it (and use the instance) inside
+    :func:`built_with` when the number of curves is not the build's."""
+    from firmware_py.current_generator import CURRENT_GEN_INIT_OK, CurrentGenInstanceI32, current_gen_init_i32
+
+    get = tables.__getitem__ if isinstance(tables, dict) else lambda name: getattr(tables, name)
+    force_mn = tuple(tuple(row) for row in get("CAL_FORCE_MN"))
+    inst = CurrentGenInstanceI32()
+    rc = current_gen_init_i32(
+        inst,
+        get("CAL_NUM_VELOCITY"),
+        get("CAL_NUM_CURVES"),
+        tuple(get("CAL_VELOCITY_RAW")),
+        tuple(get("CAL_CURRENT_MA")),
+        force_mn,
+        get("CAL_CURRENT_GEN_BLEND_VELOCITY_RAW"),
+    )
+    if rc != CURRENT_GEN_INIT_OK:
+        raise CalibrationError(f"current_gen_init_i32 refused the tables (code {rc})")
+    return inst

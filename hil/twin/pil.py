@@ -1,0 +1,349 @@
+"""Processor-in-the-loop: the C twin built for Cortex-M4, run in the unicorn emulator.
+
+:func:`build_pil_elf` builds ``firmware_c/`` with the harness ``firmware_c/pil/pil_harness.c``
+and the linker script ``firmware_c/pil/cortex_m4.ld`` (:func:`hil.twin.build.build_m4_elf`:
+``-target thumb-freestanding-eabihf -mcpu=cortex_m4 -Os``). :class:`PilTwin` loads the ELF's
+flash image into a unicorn ``UC_ARCH_ARM``, ``UC_MODE_THUMB | UC_MODE_MCLASS`` machine with
+the Cortex-M4 CPU model, runs the reset code (``.data`` copied from flash, ``.bss``
+zeroed, ``ecu_init``), and then calls the harness's ``pil_step`` once per tick on frames
+written into its RAM buffer, reading the transmit frames, the trace and the state back. It
+has the interface of :class:`hil.twin.build.CTwin` (``ecu_init``, ``ecu_step``,
+``fields``, ``call``), so the back-to-back tests run it as one more implementation.
+
+With ``count_instructions=True`` a unicorn code hook counts the instructions of every
+``pil_step`` (:attr:`PilTwin.step_instructions`): the whole ``ecu_step`` including the
+64-bit division's library call, plus the harness's few instructions around it. Counting
+measures the production call: the harness then passes ``NULL`` for the trace
+(``pil_trace_on = 0``), so the test hook's copies and the current generator's trace
+intermediates are not counted, and :meth:`PilTwin.fields` holds no trace.
+:func:`elf_sections` reads ``.text``, ``.rodata``, ``.data`` and ``.bss`` with pyelftools,
+and :func:`elf_breakdown` splits them into the firmware, the harness and compiler-rt.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import struct
+from pathlib import Path
+
+from hil.twin.build import (
+    FIRMWARE_C_DIR,
+    CanFrame,
+    build_m4_elf,
+    ctypes_struct,
+    flatten_struct,
+    frames_from_c,
+)
+
+PIL_DIR = FIRMWARE_C_DIR / "pil"
+HARNESS_SOURCE = PIL_DIR / "pil_harness.c"
+LINKER_SCRIPT = PIL_DIR / "cortex_m4.ld"
+FLASH_BASE, FLASH_SIZE = 0x0000_0000, 1 << 20
+RAM_BASE, RAM_SIZE = 0x2000_0000, 128 << 10
+STOP_ADDRESS = FLASH_BASE + FLASH_SIZE - 0x100  # never code: a call returns here and stops
+STACK_PAINT_BYTES = 8 << 10  # the top 8 KiB of RAM are painted to measure the stack's depth
+STACK_PAINT = 0xA5
+MAX_INSTRUCTIONS_PER_CALL = 5_000_000
+SECTIONS = (".text", ".rodata", ".data", ".bss")
+CONSTANT_FIELDS = frozenset({"skyhook", "current_gen"})
+HARNESS_PREFIXES = ("pil_", "Reset_Handler")
+COMPILER_RT_PREFIXES = ("__", "compiler_rt.")
+
+PIL_CALLS = {
+    "skyhook_force_i32": 1,
+    "current_gen_segment_i32": 2,
+    "current_gen_i32": 3,
+    "current_gen_eq35_i32": 4,
+    "current_gen_blend_i32": 5,
+}
+# Results the harness returns in pil_out[] per function (the Python tuple's length).
+PIL_OUTPUTS = {
+    "skyhook_force_i32": 1,
+    "current_gen_segment_i32": 2,
+    "current_gen_i32": 2,
+    "current_gen_eq35_i32": 2,
+    "current_gen_blend_i32": 2,
+}
+
+
+class PilError(RuntimeError):
+    """The emulator or the harness failed (missing package, fault, harness error code)."""
+
+
+def missing_reason() -> str | None:
+    """None when unicorn and pyelftools import, else why not (one line)."""
+    try:
+        import elftools  # noqa: F401
+        import unicorn  # noqa: F401
+    except ImportError as exc:
+        return f"the PIL tools are not installed ({exc.name}): pip install unicorn pyelftools"
+    return None
+
+
+def build_pil_elf(build_dir: Path, calibration_dir: Path | None = None) -> Path:
+    """Build (or reuse) the Cortex-M4 ELF of the twin and its harness (with the calibration of
+    ``calibration_dir``, None: the committed one)."""
+    return build_m4_elf(
+        build_dir, [HARNESS_SOURCE], LINKER_SCRIPT, stem="firmware_c_pil_m4", calibration_dir=calibration_dir
+    )
+
+
+def _elf(path: Path):
+    from elftools.elf.elffile import ELFFile
+
+    return ELFFile(open(path, "rb"))  # noqa: SIM115 - closed by _close
+
+
+def elf_symbols(path: Path) -> dict:
+    """``{name: (address, size, type)}`` of the functions and objects of the ELF."""
+    elf = _elf(path)
+    try:
+        out = {}
+        for sym in elf.get_section_by_name(".symtab").iter_symbols():
+            kind = sym["st_info"]["type"]
+            if kind in ("STT_FUNC", "STT_OBJECT") or sym.name.startswith("_e") or sym.name.startswith("_s"):
+                out.setdefault(sym.name, (sym["st_value"], sym["st_size"], kind))
+        return out
+    finally:
+        elf.stream.close()
+
+
+def elf_sections(path: Path) -> dict:
+    """Sizes in bytes of ``.text``, ``.rodata``, ``.data`` and ``.bss`` (0 when absent)."""
+    elf = _elf(path)
+    try:
+        return {
+            name: (elf.get_section_by_name(name)["sh_size"] if elf.get_section_by_name(name) else 0)
+            for name in SECTIONS
+        }
+    finally:
+        elf.stream.close()
+
+
+def _section_of(address: int, ranges: dict) -> str | None:
+    for name, (lo, hi) in ranges.items():
+        if lo <= address < hi:
+            return name
+    return None
+
+
+def elf_breakdown(path: Path) -> dict:
+    """Bytes per section of the firmware itself, the PIL harness and compiler-rt.
+
+    Attribution by symbol: ``pil_*`` and ``Reset_Handler`` are the harness, names
+    starting ``__`` or ``compiler_rt.`` the run-time library (the 64-bit division), every
+    other symbol the firmware. Alignment padding is left out, so the parts can sum to a
+    little less than :func:`elf_sections`.
+    """
+    elf = _elf(path)
+    try:
+        ranges = {}
+        for name in SECTIONS:
+            sec = elf.get_section_by_name(name)
+            if sec is not None:
+                ranges[name] = (sec["sh_addr"], sec["sh_addr"] + sec["sh_size"])
+        out = {part: dict.fromkeys(SECTIONS, 0) for part in ("firmware", "harness", "compiler_rt")}
+        seen = set()
+        for sym in elf.get_section_by_name(".symtab").iter_symbols():
+            if sym["st_info"]["type"] not in ("STT_FUNC", "STT_OBJECT") or sym["st_size"] == 0:
+                continue
+            address = sym["st_value"] & ~1
+            if address in seen:
+                continue  # compiler-rt aliases
+            seen.add(address)
+            section = _section_of(address, ranges)
+            if section is None:
+                continue
+            if sym.name.startswith(HARNESS_PREFIXES):
+                part = "harness"
+            elif sym.name.startswith(COMPILER_RT_PREFIXES):
+                part = "compiler_rt"
+            else:
+                part = "firmware"
+            out[part][section] += sym["st_size"]
+        return out
+    finally:
+        elf.stream.close()
+
+
+class PilTwin:
+    """One emulated Cortex-M4 running the twin; the interface of ``build_c.CTwin``.
+
+    The emulated MCU holds one ECU: :meth:`ecu_init` resets the whole machine (flash image
+    reloaded, RAM cleared, reset code run) and returns a host copy of its ``ecu_state_t``
+    (32-bit pointers), which :meth:`ecu_step` refreshes after every tick.
+    """
+
+    name = "pil"
+
+    def __init__(self, elf_path: Path, count_instructions: bool = False) -> None:
+        reason = missing_reason()
+        if reason is not None:
+            raise PilError(reason)
+        from unicorn import UC_ARCH_ARM, UC_HOOK_CODE, UC_MODE_MCLASS, UC_MODE_THUMB, Uc
+        from unicorn.arm_const import UC_CPU_ARM_CORTEX_M4
+
+        self.elf_path = Path(elf_path)
+        self.symbols = elf_symbols(self.elf_path)
+        self._segments = self._load_segments()
+        cache: dict = {}
+        self.state_t = ctypes_struct("ecu_state_t", ctypes.c_uint32, cache)
+        self.trace_t = ctypes_struct("ecu_trace_t", ctypes.c_uint32, cache)
+        for name, ctype in (("pil_state", self.state_t), ("pil_trace", self.trace_t)):
+            if self.symbols[name][1] != ctypes.sizeof(ctype):
+                raise PilError(
+                    f"{name} is {self.symbols[name][1]} B in the ELF, C_TYPES lay it out in "
+                    f"{ctypes.sizeof(ctype)} B"
+                )
+        self.rx_max = None
+        self.uc = Uc(UC_ARCH_ARM, UC_MODE_THUMB | UC_MODE_MCLASS)
+        self.uc.ctl_set_cpu_model(UC_CPU_ARM_CORTEX_M4)
+        self.uc.mem_map(FLASH_BASE, FLASH_SIZE)
+        self.uc.mem_map(RAM_BASE, RAM_SIZE)
+        self.count_instructions = count_instructions
+        self.instructions = 0
+        self.step_instructions: list[int] = []
+        if count_instructions:
+            self.uc.hook_add(UC_HOOK_CODE, self._count, begin=FLASH_BASE, end=FLASH_BASE + FLASH_SIZE - 1)
+        self.trace = self.trace_t()
+        self._state = None
+
+    def _count(self, uc, address, size, user_data) -> None:
+        self.instructions += 1
+
+    def table(self, name: str, ctype, count: int) -> list:
+        """A ``const`` table of the image (``CAL_FORCE_MN``, ...), flat, as ``CTwin.table``:
+        read from the ELF's flash segments (valid before :meth:`ecu_init`); [] when the
+        symbol's size is not ``count`` elements."""
+        address, size, _kind = self.symbols[name]
+        if size != ctypes.sizeof(ctype) * count:
+            return []
+        for base, data in self._segments:
+            if base <= address and address + size <= base + len(data):
+                return list((ctype * count).from_buffer_copy(data[address - base : address - base + size]))
+        return []
+
+    def _load_segments(self) -> list:
+        elf = _elf(self.elf_path)
+        try:
+            out = []
+            for seg in elf.iter_segments():
+                if seg["p_type"] == "PT_LOAD" and seg["p_filesz"] > 0:
+                    out.append((seg["p_paddr"], seg.data()))
+            return out
+        finally:
+            elf.stream.close()
+
+    def _addr(self, name: str) -> int:
+        return self.symbols[name][0]
+
+    def _write_u32(self, name: str, value: int, index: int = 0) -> None:
+        self.uc.mem_write(self._addr(name) + 4 * index, struct.pack("<i" if value < 0 else "<I", value))
+
+    def _read(self, name: str, size: int) -> bytes:
+        return bytes(self.uc.mem_read(self._addr(name), size))
+
+    def _read_i32(self, name: str, index: int = 0) -> int:
+        return struct.unpack("<i", bytes(self.uc.mem_read(self._addr(name) + 4 * index, 4)))[0]
+
+    def _run(self, function: str) -> int:
+        """Call a harness function (thumb) with LR at the stop address; return its instruction count."""
+        from unicorn import UcError
+        from unicorn.arm_const import UC_ARM_REG_LR, UC_ARM_REG_SP
+
+        self.uc.reg_write(UC_ARM_REG_SP, RAM_BASE + RAM_SIZE)
+        self.uc.reg_write(UC_ARM_REG_LR, STOP_ADDRESS | 1)
+        start = self.instructions
+        try:
+            self.uc.emu_start(self._addr(function) | 1, STOP_ADDRESS, count=MAX_INSTRUCTIONS_PER_CALL)
+        except UcError as exc:
+            raise PilError(f"{function}: emulator fault: {exc}") from exc
+        from unicorn.arm_const import UC_ARM_REG_PC
+
+        pc = self.uc.reg_read(UC_ARM_REG_PC)
+        if pc != STOP_ADDRESS:
+            raise PilError(f"{function} did not return (pc 0x{pc:08x})")
+        return self.instructions - start
+
+    def ecu_init(self):
+        """Reset the MCU: reload flash, clear RAM, run the reset code (``ecu_init``)."""
+        self.uc.mem_write(FLASH_BASE, bytes(FLASH_SIZE))
+        self.uc.mem_write(RAM_BASE, bytes(RAM_SIZE))
+        for address, data in self._segments:
+            self.uc.mem_write(address, data)
+        self.uc.mem_write(RAM_BASE + RAM_SIZE - STACK_PAINT_BYTES, bytes([STACK_PAINT]) * STACK_PAINT_BYTES)
+        self._run("pil_reset")
+        if self.count_instructions:
+            self._write_u32("pil_trace_on", 0)  # the production call: no trace
+        rc = self._read_i32("pil_status")
+        if rc != 0:
+            raise PilError(f"ecu_init returned {rc} on the target")
+        self.rx_max = self.symbols["pil_rx"][1] // ctypes.sizeof(CanFrame)
+        self._state = self.state_t.from_buffer_copy(self._read("pil_state", ctypes.sizeof(self.state_t)))
+        return self._state
+
+    def stack_high_water(self) -> int:
+        """Deepest stack use since :meth:`ecu_init`, bytes (painted-stack method: the harness's
+        own frame and the reset code included)."""
+        painted = bytes(self.uc.mem_read(RAM_BASE + RAM_SIZE - STACK_PAINT_BYTES, STACK_PAINT_BYTES))
+        untouched = len(painted) - len(painted.lstrip(bytes([STACK_PAINT])))
+        return STACK_PAINT_BYTES - untouched
+
+    def ecu_step(self, state, rx_frames) -> list:
+        """One ``ecu_step`` on the target; ``state`` is the copy :meth:`ecu_init` returned."""
+        if state is not self._state:
+            raise PilError("the emulated MCU holds one ECU: pass the state its ecu_init returned")
+        if len(rx_frames) > self.rx_max:
+            raise PilError(f"{len(rx_frames)} frames in one tick, the harness buffer holds {self.rx_max}")
+        array = (CanFrame * max(len(rx_frames), 1))()
+        for i, (can_id, data) in enumerate(rx_frames):
+            array[i].can_id = can_id & 0xFFFFFFFF
+            array[i].len = min(len(data), 255)
+            payload = bytes(data[:64])
+            ctypes.memmove(array[i].data, payload, len(payload))
+        self.uc.mem_write(self._addr("pil_rx"), bytes(array))
+        self._write_u32("pil_n_rx", len(rx_frames))
+        n = self._run("pil_step")
+        if self.count_instructions:
+            self.step_instructions.append(n)
+        rc = self._read_i32("pil_status")
+        if rc != 0:
+            raise PilError(f"ecu_step returned {rc} on the target")
+        n_tx = struct.unpack("<I", self._read("pil_n_tx", 4))[0]
+        tx = (CanFrame * 2).from_buffer_copy(self._read("pil_tx", 2 * ctypes.sizeof(CanFrame)))
+        ctypes.memmove(
+            ctypes.addressof(state),
+            self._read("pil_state", ctypes.sizeof(self.state_t)),
+            ctypes.sizeof(state),
+        )
+        ctypes.memmove(
+            ctypes.addressof(self.trace),
+            self._read("pil_trace", ctypes.sizeof(self.trace_t)),
+            ctypes.sizeof(self.trace_t),
+        )
+        return frames_from_c(tx, n_tx)
+
+    def fields(self, state) -> dict:
+        """Trace and state of the last tick, named as ``hil.port.vectors`` names them."""
+        out = flatten_struct(self.trace)
+        out.update(flatten_struct(state, "state.", CONSTANT_FIELDS))
+        return out
+
+    def call(self, function: str, *inputs) -> tuple:
+        """One edge-case call (``skyhook_force_i32``, ``current_gen_*``) on the target's instances."""
+        if function not in PIL_CALLS:
+            raise PilError(f"the harness cannot call {function}")
+        if self._state is None:
+            self.ecu_init()
+        self._write_u32("pil_call_id", PIL_CALLS[function])
+        for i, value in enumerate(inputs):
+            self._write_u32("pil_in", value, i)
+        self._run("pil_call")
+        return tuple(self._read_i32("pil_out", i) for i in range(PIL_OUTPUTS[function]))
+
+
+def load_pil(
+    build_dir: Path, count_instructions: bool = False, calibration_dir: Path | None = None
+) -> PilTwin:
+    """Build (or reuse) the PIL ELF (with ``calibration_dir``'s calibration) and start an emulator on it."""
+    return PilTwin(build_pil_elf(build_dir, calibration_dir), count_instructions)
