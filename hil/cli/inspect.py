@@ -1,4 +1,4 @@
-"""``hil inspect``: statistics of a candump -L log against the CAN database (see docs/inspect.md)."""
+"""``hil inspect``: statistics of a CAN log (candump, ASC, BLF, MF4) against the database, docs/inspect.md."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from pathlib import Path
 
 from hil.bus.dbc import DBC_PATH
 from hil.errors import CliError
+from hil.files import write_atomic
 
 
 def _print_report(text: str) -> bool:
@@ -35,7 +36,7 @@ def _do_inspect(args: argparse.Namespace) -> int:
     import cantools  # imported when used: keeps ``hil --help`` fast
 
     from hil.bus.load import BusLoadError
-    from hil.logs import candump, decode, export, plot
+    from hil.logs import candump, decode, export, formats, plot
     from hil.logs import inspect as insp
 
     if args.plot and args.out is None:
@@ -55,7 +56,7 @@ def _do_inspect(args: argparse.Namespace) -> int:
         series = decode.SignalSeries(decode.resolve_signal(db, name) for name in args.plot or ())
         # one streaming pass: statistics, and the samples of the plotted signals
         report = insp.inspect_frames(
-            candump.iter_candump_log(args.log),
+            formats.iter_frames(args.log, default="candump"),
             db,
             log=args.log,
             dbc=args.dbc,
@@ -67,13 +68,11 @@ def _do_inspect(args: argparse.Namespace) -> int:
 
     _print_report(export.format_report(report))
     if args.json is not None:
-        with open(args.json, "w", encoding="utf-8") as f:
-            json.dump(export.report_to_dict(report), f, indent=2)
-            f.write("\n")
+        write_atomic(args.json, json.dumps(export.report_to_dict(report), indent=2) + "\n")
     if args.csv is not None:
         # the CSV's columns are known after the first pass: a second pass writes the rows
         try:
-            with contextlib.closing(candump.iter_candump_log(args.log)) as frames:
+            with contextlib.closing(formats.iter_frames(args.log, default="candump")) as frames:
                 rows = export.write_csv(args.csv, db, frames, report)
         except candump.LogFormatError as exc:  # the file changed since the first pass
             raise CliError(str(exc)) from exc
@@ -92,13 +91,15 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
     """Register the ``inspect`` subcommand on an ``argparse`` subparsers object."""
     parser = subparsers.add_parser(
         "inspect",
-        help="statistics of a candump -L log: timing, E2E, lengths, signal ranges, bus load",
-        description="Read a candump -L log (can-utils, or python-can's CanutilsLogWriter) and "
+        help="statistics of a CAN log: timing, E2E, lengths, signal ranges, bus load",
+        description="Read a CAN log, candump -L (can-utils, or python-can's CanutilsLogWriter), "
+        "Vector ASC or BLF, or ASAM MDF 4 (by its extension: .log, .asc, .blf, .mf4; another "
+        "extension is read as candump unless the file starts as BLF or MDF), and "
         "print per message: count, rate, period and jitter against the DBC cycle time, E2E "
         "Profile 2 CRC and counter errors, wrong-length and undecodable frames, and the "
         "min/max of every signal; then the measured bus load and its worst 10 ms window.",
     )
-    parser.add_argument("log", type=Path, metavar="LOG", help="candump -L log file")
+    parser.add_argument("log", type=Path, metavar="LOG", help="log file: candump -L, .asc, .blf or .mf4")
     parser.add_argument("--dbc", type=Path, default=DBC_PATH, help=f"database file (default: {DBC_PATH})")
     parser.add_argument("--channel", help="channel to inspect when the log holds several (e.g. can0)")
     parser.add_argument("--json", type=Path, metavar="OUT.json", help="also write the statistics as JSON")

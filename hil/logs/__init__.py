@@ -1,10 +1,12 @@
-"""CAN log files: the candump ``-L`` format (writer and strict reader) and ``hil inspect``.
+"""CAN log files: candump ``-L`` (writer and strict reader), ASC, BLF, MF4, and ``hil inspect``.
 
-:mod:`hil.logs.candump` writes and parses the format; :mod:`hil.logs.decode` decodes
-frames against the database; :mod:`hil.logs.inspect` computes the statistics;
-:mod:`hil.logs.export` turns them into text, JSON and CSV; :mod:`hil.logs.plot` draws
-signals.
+:mod:`hil.logs.candump` writes and parses the format; :mod:`hil.logs.asc`,
+:mod:`hil.logs.blf` and :mod:`hil.logs.mf4` write and read the others through python-can
+and asammdf, :mod:`hil.logs.formats` finds them by name and extension and converts
+between them; :mod:`hil.logs.decode` decodes frames against the database;
+:mod:`hil.logs.inspect` computes the statistics; :mod:`hil.logs.export` turns them into
+text, JSON and CSV; :mod:`hil.logs.plot` draws signals.
 
 May import: :mod:`hil.bus` (frame timing), ``firmware_py`` (the E2E receiver), python-can,
-cantools.
+cantools, asammdf.
 """

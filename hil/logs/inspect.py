@@ -1,9 +1,9 @@
-"""Statistics of a candump ``-L`` log against the CAN database: timing, E2E, lengths, signals, bus load.
+"""Statistics of a CAN log against the CAN database: timing, E2E, lengths, signals, bus load.
 
-:func:`inspect_frames` takes the frames of :func:`hil.logs.candump.iter_candump_log` (any
-iterable, consumed once) and returns an :class:`InspectReport` (``hil inspect``,
-``docs/inspect.md``); :mod:`hil.logs.export` prints and writes it, :mod:`hil.logs.plot`
-draws its signals.
+:func:`inspect_frames` takes the frames of :func:`hil.logs.formats.iter_frames` (a
+candump, ASC, BLF or MF4 log; any iterable of frames, consumed once) and returns an
+:class:`InspectReport` (``hil inspect``, ``docs/inspect.md``); :mod:`hil.logs.export`
+prints and writes it, :mod:`hil.logs.plot` draws its signals.
 
 It streams: per message it keeps running sums, per signal the range, for the worst
 window the frames of the last window (:class:`_WorstWindow`), so memory depends on the

@@ -1,0 +1,55 @@
+"""``hil convert``: a CAN log from any of candump, ASC, BLF and MF4 into any other (see docs/inspect.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hil.errors import CliError
+
+FORMAT_NAMES = ("candump", "asc", "blf", "mf4")  # hil.logs.formats.FORMATS, without importing it
+
+
+def _do_convert(args: argparse.Namespace) -> int:
+    from hil.logs import formats
+    from hil.logs.candump import LogFormatError
+
+    if args.dbc is not None:
+        if args.to != "mf4":
+            raise CliError("--dbc attaches a database to an MF4 file; it needs --to mf4")
+        if not args.dbc.is_file():
+            raise CliError(f"no such database file: {args.dbc}")
+    if not args.log.is_file():
+        raise CliError(f"no such log file: {args.log}")
+    if not args.out.parent.is_dir():
+        raise CliError(f"no such directory: {args.out.parent}")
+    try:
+        result = formats.convert(args.log, args.to, args.out, database=args.dbc)
+    except LogFormatError as exc:
+        raise CliError(str(exc)) from exc
+    print(f"{args.out}: {result.frames} frames, {result.format}")
+    for note in result.notes:
+        print(f"hil convert: note: {note}", file=sys.stderr)
+    return 0
+
+
+def add_subparser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``convert`` subcommand on an ``argparse`` subparsers object."""
+    parser = subparsers.add_parser(
+        "convert",
+        help="convert a CAN log between candump -L, Vector ASC and BLF, and ASAM MDF 4",
+        description="Convert a CAN log of any of the formats (by the file's extension: .log "
+        "candump -L, .asc, .blf, .mf4) into another, written whole. CAN FD, BRS, ESI, remote and "
+        "error frames, channel numbers and direction are kept; ASC keeps times to the microsecond "
+        "and error frames without their details, the others to the nanosecond; channel names "
+        "become numbers (vcan0 -> can0).",
+    )
+    parser.add_argument("log", type=Path, metavar="LOG", help="log file to convert")
+    parser.add_argument("--to", required=True, choices=FORMAT_NAMES, help="format to write")
+    parser.add_argument(
+        "--out", required=True, type=Path, metavar="FILE", help="output file, with the format's extension"
+    )
+    parser.add_argument("--dbc", type=Path, metavar="PATH", help="database to attach to an MF4 file")
+    parser.set_defaults(func=_do_convert)
+    return parser
