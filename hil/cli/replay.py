@@ -1,0 +1,167 @@
+"""``hil replay``: a recorded log through the firmware again, or onto a bus (docs/porting.md, docs/udsbus.md).
+
+``hil replay LOG [--ecu python|c|pil] [--calibration NAME]`` exits 0 when every recorded
+command and status frame matches what the firmware computes from the recorded inputs, 3
+when any differs, 4 when the log cannot be replayed faithfully (a log that does not start
+at the ECU's reset, ECU frames missing from a realtime log, a difference at or after a
+realtime frame placed by assumption: the report says which and from where), 2 on bad input.
+``hil replay LOG --bus`` plays the log onto a bus: 0 when every frame was sent, 1 when
+some could not be, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from hil.errors import CliError
+
+EXIT_MATCH = 0
+EXIT_SEND_ERRORS = 1
+EXIT_DIFFERENT = 3
+EXIT_NOT_REPRODUCIBLE = 4
+PLAYER_CONTEXT = "PLAYER"
+
+
+def _write_json(path: Path, result: dict) -> None:
+    from hil.files import write_atomic
+
+    try:
+        write_atomic(Path(path), json.dumps(result, indent=2) + "\n")
+    except OSError as exc:
+        raise CliError(f"cannot write {path}: {exc.strerror or exc}") from exc
+
+
+def _do_replay(args: argparse.Namespace) -> int:
+    if args.bus:
+        return _do_play(args)
+    for option in ("loop", "speed"):
+        if getattr(args, option) is not None:
+            raise CliError(f"--{option} is an option of --bus")
+    from hil.bus.config import BUS_ARGUMENTS
+
+    given = [name for name in BUS_ARGUMENTS if hasattr(args, name)]
+    if given:
+        raise CliError(f"--{given[0].replace('_', '-')} is an option of --bus")
+    from hil.port import replay as rp
+    from hil.twin.calibration import DEFAULT_CALIBRATION
+
+    try:
+        result = rp.replay(
+            args.log,
+            ecu=args.ecu or "python",
+            calibration=args.calibration or DEFAULT_CALIBRATION,
+            build_dir=args.build_dir,
+            mode=args.mode or rp.AUTO,
+            channel=args.log_channel,
+        )
+    except rp.ReplayInputError as exc:
+        raise CliError(str(exc)) from exc
+    print(rp.format_result(result))
+    if args.json is not None:
+        _write_json(args.json, result)
+    if result["verdict"] == "not reproducible":
+        return EXIT_NOT_REPRODUCIBLE
+    return EXIT_DIFFERENT if result["verdict"] == "different" else EXIT_MATCH
+
+
+def _do_play(args: argparse.Namespace) -> int:
+    import can
+
+    from hil.bus.config import bus_config, open_bus_from_args
+    from hil.port import replay as rp
+
+    if any(v is not None for v in (args.ecu, args.calibration, args.mode, args.build_dir)):
+        raise CliError(
+            "--ecu, --calibration, --mode and --build-dir are options of the comparison, not of --bus"
+        )
+    loops = 1 if args.loop is None else args.loop
+    speed = 1.0 if args.speed is None else args.speed
+    try:
+        rp.check_play_options(loops, speed)
+        frames, _ = rp.read_log(args.log, args.log_channel)
+    except rp.ReplayInputError as exc:
+        raise CliError(str(exc)) from exc
+    extra = {"fd": True} if any(f.is_fd for f in frames) and not hasattr(args, "fd") else {}
+    cfg = bus_config(
+        PLAYER_CONTEXT, interface=getattr(args, "interface", None), channel=getattr(args, "channel", None)
+    )
+    where = f"{cfg.get('interface')} channel {cfg.get('channel')}"
+    try:
+        bus = open_bus_from_args(PLAYER_CONTEXT, args, **extra)
+    except (can.CanError, ValueError, OSError, ImportError) as exc:
+        raise CliError(f"cannot open the bus ({where}): {exc}") from exc
+    try:
+        result = rp.play_log(frames, bus, loops=loops, speed=speed)
+    except rp.ReplayInputError as exc:
+        raise CliError(str(exc)) from exc
+    finally:
+        bus.shutdown()
+    result.update({"log": str(args.log), "interface": cfg.get("interface"), "channel": cfg.get("channel")})
+    print(rp.format_play(result, where))
+    if args.json is not None:
+        _write_json(args.json, result)
+    return EXIT_SEND_ERRORS if result["send_errors"] else EXIT_MATCH
+
+
+def add_subparser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``replay`` subcommand on an ``argparse`` subparsers object."""
+    from hil.bus.config import add_bus_arguments
+    from hil.twin.backends import ECU_BACKENDS
+    from hil.twin.calibration import DEFAULT_CALIBRATION
+
+    parser = subparsers.add_parser(
+        "replay",
+        help="replay a recorded log through the firmware and compare its commands, or play it onto a bus",
+        description="Read a log of a HIL run (candump -L, .asc, .blf or .mf4), feed the frames the "
+        "ECU received into a fresh "
+        "firmware instance tick by tick as the ECU node did, and compare every ECU_DAMPER_CMD and "
+        "ECU_STATUS it computes with the recorded one, byte for byte. Exit 0: all match; 3: a "
+        "difference (the first one is reported with its tick, corner and input frames); 4: the log "
+        "cannot be replayed faithfully (said why); 2: bad input. With --bus: send the log's frames "
+        "onto a python-can bus at their recorded times (canplayer) and report the timing error.",
+        epilog="Exit status of --bus: 0 every frame sent, 1 some could not be sent, 2 bad input.",
+    )
+    parser.add_argument(
+        "log", type=Path, metavar="LOG", help="log file: candump -L, or .asc, .blf, .mf4 by extension"
+    )
+    parser.add_argument(
+        "--ecu",
+        choices=ECU_BACKENDS,
+        default=None,
+        help="firmware to replay, as hil-ecu --ecu: python (firmware_py, default), c (the C twin on the "
+        "host, built with zig) or pil (the C twin for Cortex-M4 in the unicorn emulator)",
+    )
+    parser.add_argument(
+        "--calibration",
+        default=None,
+        metavar="NAME|PATH.py",
+        help=f"the firmware's calibration, as hil-ecu --calibration (default {DEFAULT_CALIBRATION})",
+    )
+    parser.add_argument(
+        "--mode",
+        choices=("auto", "lockstep", "realtime"),
+        default=None,
+        help="how the log's frames map to ticks (default auto: lockstep if on the 1 ms grid)",
+    )
+    parser.add_argument(
+        "--build-dir",
+        type=Path,
+        default=None,
+        help="build directory of --ecu c (default: ~/.cache/mr-suspension-hil)",
+    )
+    parser.add_argument("--log-channel", help="channel of the log to replay when it holds several")
+    parser.add_argument("--json", type=Path, metavar="OUT.json", help="also write the result as JSON")
+    parser.add_argument("--bus", action="store_true", help="play the log onto a bus instead (canplayer)")
+    parser.add_argument("--loop", type=int, default=None, metavar="N", help="--bus: play the log N times")
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        metavar="FACTOR",
+        help="--bus: play FACTOR times as fast (2: twice as fast, 0.5: half; default 1)",
+    )
+    add_bus_arguments(parser)
+    parser.set_defaults(func=_do_replay)
+    return parser
