@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from plant.kernel_cache import cached_kernel
 from plant.models import PAPER, ModelConfig, get_model
 from plant.mr_damper import MAX_CURRENT_A, MRDamper, mr_damper_force
 from plant.params import CORNERS, PAPER_PARAMS, VehicleParams
@@ -190,9 +191,10 @@ def coil_voltage(current, command, resistance, inductance, tau, supply):
     return u
 
 
-# Not cached: numba's cache does not see changes in the functions these call
-# (mr_damper_force, profile_height), so a stale kernel could survive an edit.
-@numba.njit(cache=False)
+# The kernels that call functions of other files (mr_damper_force, profile_height) are cached
+# by their whole call tree (plant.kernel_cache): numba's own cache=True would not see an edit
+# there and could load a stale kernel.
+@cached_kernel
 def _derivatives(t, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, dx, aux, bias=0.0):
     """Right-hand side dx/dt of the 7-DOF model at time ``t``; fills ``aux`` per corner.
 
@@ -261,7 +263,7 @@ def _derivatives(t, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind
     dx[9] = m_pitch / p[_P_IYY]  # eq 23
 
 
-@numba.njit(cache=False)
+@cached_kernel
 def _advance(x, t0, period, n_sub, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, dx):
     """Advance ``x`` in place from ``t0`` over one period by ``n_sub`` RK4 sub-steps.
 
@@ -319,7 +321,7 @@ def _fill_outputs(t, x, dx, aux, i_cmd, out):
         out[b + 40 + c] = aux[c, _A_ZR]
 
 
-@numba.njit(cache=False)
+@cached_kernel
 def _run_ticks(
     x, tick0, n_ticks, period, n_sub, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, dx, out
 ):

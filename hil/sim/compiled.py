@@ -1,0 +1,634 @@
+"""The model-in-the-loop run as one compiled kernel: plant and float controller, no Python per tick.
+
+:func:`run_compiled` computes what :func:`hil.sim.mil.run_mil` computes, for the float
+controllers whose laws are compiled here, and returns the same
+:class:`~hil.sim.mil.RunResult`:
+
+* :class:`~hil.control.reference.PassiveController` (OE dampers; the plant's open-loop
+  kernel, as in ``run_mil``);
+* :class:`~hil.control.reference.SkyhookReference`: modified skyhook (eq 36), current
+  generator (eq 35) on the controller's own damper map, low-velocity blend;
+* the family of :mod:`hil.control.family`: fixed current, on-off and continuous skyhook,
+  groundhook, hybrid, ADD and mixed SH-ADD, each with the gains of the controller object.
+
+Same tick, same order, same arithmetic: at tick ``k`` the controller reads the plant's
+body and wheel velocities at ``t_k`` (unquantised, as ``run_mil`` hands them over), its
+command is applied over ``[t_{k+1}, t_{k+2}]`` with the default one-tick transport delay
+(``command_delay_ticks=1``) or over ``[t_k, t_{k+1}]`` without it, and the plant
+advances through the same kernel (``plant.vehicle._advance``) with the same sub-steps.
+The right-hand side is the plant's own function (``plant.vehicle._derivatives``, its Python
+source compiled once more to be inlined), the output row the plant's compiled
+``_fill_outputs``. Written again here, operation for operation, and inlined into the loop,
+are the laws' few lines (the desired force from two velocities), ``numpy.interp`` of the
+fixed-current law's reported force, the RK4 period (``plant.vehicle._advance``) and the
+current generator with its map lookup (``hil.control.reference._current_generator``, its
+bracket found by bisection instead of a scan: the same bracket). Inlining and no per-call
+allocations make the loop about 1.3 times faster at 2 sub-steps than calling the plant's
+``_advance``.
+``tests/test_compiled.py`` holds every law, both models and the three built-in scenarios
+to the Python loop: the traces are equal bit for bit.
+
+Speed: ``n_substeps="fast"`` (:data:`FAST`) is the setting for sweeps: 2 RK4 sub-steps per
+period, more in a period whose coil current makes the MR damper stiff
+(:func:`substep_thresholds`), for the laws of :data:`FAST_LAWS`, whose RMS metrics then
+stay within 0.1 % of the 8-sub-step run (``tests/test_compiled.py``; the measured
+differences in ``docs/model.md``, "The compiled loop"); the switching laws keep 8.
+
+A controller of any other class (the integer firmware, a subclass of the above) is
+refused with :class:`UnsupportedController`; :func:`supports` says beforehand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from hil.control.family import (
+    CONTROLLERS,
+    AccelerationDrivenDamper,
+    FixedCurrentController,
+    Groundhook,
+    HybridSkyGround,
+    MixedSkyhookADD,
+    SkyhookContinuous,
+    SkyhookOnOff,
+)
+from hil.control.reference import PassiveController, SkyhookReference
+from hil.sim.mil import COMMAND_DELAY_TICKS, RunResult, make_plant, run_mil
+from plant.kernel_cache import cached_kernel
+from plant.models import ModelConfig, get_model
+from plant.mr_damper import MRDamper
+from plant.params import PAPER_PARAMS, VehicleParams
+from plant.scenario import Scenario
+from plant.vehicle import (
+    _A_VS,
+    _P_COIL,
+    _P_IMAX,
+    _P_LN,
+    _P_LSTEP,
+    _P_LTAB,
+    _P_RES,
+    _P_TAU,
+    _P_VSUP,
+    CONTROL_PERIOD_S,
+    DEFAULT_SUBSTEPS,
+    EDGE_TOLERANCE_M,
+    N_OUTPUTS,
+    _derivatives,
+    _fill_outputs,
+    coil_inductance,
+    coil_voltage,
+)
+
+#: ``n_substeps`` of the fast setting (sweeps): see :func:`substep_thresholds`, docs/model.md.
+FAST = "fast"
+#: Fewest RK4 sub-steps per 1 ms period of the fast setting.
+FAST_MIN_SUBSTEPS = 2
+#: Largest ``h lambda`` of the damper's stiffest mode that the fast setting's sub-step ``h`` may reach
+#: (RK4 is stable on the negative real axis up to 2.785; 1.0 is the accuracy the laws of
+#: :data:`FAST_LAWS` need for 0.1 %, docs/model.md).
+FAST_STIFFNESS_LIMIT = 1.0
+#: Points of the current grid :func:`substep_thresholds` finds its currents on.
+CURRENT_GRID_POINTS = 3001
+#: Half-width of the velocity difference giving the damper's slope at zero velocity (m/s).
+SLOPE_DV_MPS = 1e-6
+
+# Control laws of the kernel.
+LAW_SKYHOOK_MODIFIED = 0
+LAW_FIXED = 1
+LAW_SKYHOOK_ONOFF = 2
+LAW_SKYHOOK_CONTINUOUS = 3
+LAW_GROUNDHOOK = 4
+LAW_HYBRID = 5
+LAW_ADD = 6
+LAW_SH_ADD = 7
+
+# Layout of the kernel's gain vector.
+_G_ALPHA, _G_CMS, _G_BLEND, _G_CMAX, _G_CMIN, _G_CSKY, _G_CGND, _G_PERIOD, _G_SHALPHA, _G_CURRENT = range(10)
+_G_LEN = 10
+
+#: The laws whose fast runs keep every RMS metric within 0.1 % of the 8-sub-step run (both models,
+#: the built-in scenarios: tests/test_compiled.py). The switching laws (on-off skyhook, groundhook,
+#: ADD, SH-ADD) are not among them: ``n_substeps="fast"`` runs them at the default sub-steps.
+FAST_LAWS = frozenset({LAW_SKYHOOK_MODIFIED, LAW_FIXED, LAW_SKYHOOK_CONTINUOUS, LAW_HYBRID})
+
+#: Controller names :func:`run_compiled` builds itself (on the plant's damper map): the family's
+#: laws, ``passive`` and ``semi_active`` (the reference, as ``hil sim`` names it; ``reference`` too).
+CONTROLLER_NAMES = ("passive", "semi_active", "reference", *CONTROLLERS)
+
+
+class UnsupportedController(TypeError):
+    """The controller's law is not compiled here (run it with :func:`hil.sim.mil.run_mil`)."""
+
+
+@dataclass(frozen=True)
+class _Law:
+    code: int
+    gains: np.ndarray
+
+
+def _gains(**values) -> np.ndarray:
+    g = np.zeros(_G_LEN)
+    for key, value in values.items():
+        g[globals()[f"_G_{key.upper()}"]] = float(value)
+    return g
+
+
+def _law_of(controller) -> _Law | None:
+    """The kernel's law and gains for ``controller``; None for the passive car."""
+    kind = type(controller)  # exact classes only: a subclass may have changed the law
+    if kind is PassiveController:
+        return None
+    if kind is SkyhookReference:
+        gains = _gains(alpha=controller.alpha, cms=controller.cms, blend=controller.v_blend_mps)
+        return _Law(LAW_SKYHOOK_MODIFIED, gains)
+    if kind is FixedCurrentController:
+        return _Law(LAW_FIXED, _gains(current=controller.current_a))
+    blend = getattr(controller, "v_blend_mps", 0.0)
+    if kind is SkyhookOnOff:
+        return _Law(LAW_SKYHOOK_ONOFF, _gains(cmax=controller.c_max, cmin=controller.c_min, blend=blend))
+    if kind is SkyhookContinuous:
+        return _Law(LAW_SKYHOOK_CONTINUOUS, _gains(csky=controller.c_sky, blend=blend))
+    if kind is Groundhook:
+        return _Law(LAW_GROUNDHOOK, _gains(cgnd=controller.c_gnd, blend=blend))
+    if kind is HybridSkyGround:
+        gains = _gains(alpha=controller.alpha, csky=controller.c_sky, cgnd=controller.c_gnd, blend=blend)
+        return _Law(LAW_HYBRID, gains)
+    if kind is AccelerationDrivenDamper:
+        gains = _gains(cmax=controller.c_max, cmin=controller.c_min, period=controller.period_s, blend=blend)
+        return _Law(LAW_ADD, gains)
+    if kind is MixedSkyhookADD:
+        gains = _gains(
+            cmax=controller.c_max,
+            cmin=controller.c_min,
+            period=controller.period_s,
+            shalpha=controller.alpha_radps,
+            blend=blend,
+        )
+        return _Law(LAW_SH_ADD, gains)
+    raise UnsupportedController(
+        f"run_compiled: no compiled law for {kind.__module__}.{kind.__qualname__} "
+        f"(name {getattr(controller, 'name', '?')!r}); run it with hil.sim.mil.run_mil"
+    )
+
+
+def supports(controller) -> bool:
+    """True when :func:`run_compiled` runs ``controller`` (an object or one of :data:`CONTROLLER_NAMES`)."""
+    if isinstance(controller, str):
+        return controller in CONTROLLER_NAMES
+    try:
+        _law_of(controller)
+    except UnsupportedController:
+        return False
+    return True
+
+
+def make_controller(name: str, damper: MRDamper):
+    """The controller called ``name`` (:data:`CONTROLLER_NAMES`) on ``damper``'s characteristic curves."""
+    if name == "passive":
+        return PassiveController()
+    if name in ("semi_active", "reference"):
+        return SkyhookReference(damper.characteristic_curves())
+    if name in CONTROLLERS:
+        return CONTROLLERS[name](damper.characteristic_curves())
+    raise ValueError(f"controller: {name!r} is not one of {', '.join(CONTROLLER_NAMES)}")
+
+
+# --- the kernel ------------------------------------------------------------------------------
+
+
+#: The plant's own right-hand side (the same Python function, so the same source and globals),
+#: compiled to be inlined into the loop: a call passes ten arrays, which costs more than the
+#: arithmetic of a corner.
+_derivatives_inlined = numba.njit(inline="always")(_derivatives.py_func)
+
+
+@numba.njit(inline="always")
+def _interp(x, xp, fp):
+    """``numpy.interp(x, xp, fp)`` for one ``x``, operation for operation (numpy's arr_interp)."""
+    n = xp.shape[0]
+    if x != x:
+        return x
+    if x < xp[0]:
+        return fp[0]
+    if x > xp[n - 1]:
+        return fp[n - 1]
+    if x == xp[n - 1]:
+        return fp[n - 1]
+    j = 0
+    while xp[j + 1] <= x:
+        j += 1
+    if xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    y = slope * (x - xp[j]) + fp[j]
+    if y != y:
+        y = slope * (x - xp[j + 1]) + fp[j + 1]
+        if y != y and fp[j] == fp[j + 1]:
+            y = fp[j]
+    return y
+
+
+@numba.njit(inline="always")
+def _map_forces(v_grid, force_table, v, out):
+    """``hil.control.reference._map_forces``, its bracket found by bisection: the same ``j``, ``w``, forces.
+
+    The reference scans up from 0 for the first ``j`` with ``v_grid[j + 1] >= v``; on a strictly
+    increasing grid bisection finds that ``j`` in ``log2(n)`` steps instead of up to ``n``.
+    """
+    n = v_grid.shape[0]
+    if v <= v_grid[0]:
+        j, w = 0, 0.0
+    elif v >= v_grid[n - 1]:
+        j, w = n - 2, 1.0
+    else:
+        lo = 0  # v_grid[lo + 1] >= v may not hold yet
+        hi = n - 2  # v_grid[hi + 1] >= v holds
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if v_grid[mid + 1] < v:
+                lo = mid + 1
+            else:
+                hi = mid
+        j = lo
+        w = (v - v_grid[j]) / (v_grid[j + 1] - v_grid[j])
+    for k in range(force_table.shape[0]):
+        out[k] = force_table[k, j] + w * (force_table[k, j + 1] - force_table[k, j])
+
+
+@numba.njit(inline="always")
+def _current_eq35(v_grid, force_table, currents, fd, v, f):
+    """``hil.control.reference._current_eq35`` step for step, into the scratch array ``f`` (no allocation)."""
+    if fd * v <= 0.0:
+        return 0.0
+    sign = 1.0 if v > 0.0 else -1.0
+    _map_forces(v_grid, force_table, v, f)
+    for k in range(f.shape[0]):
+        f[k] *= sign  # magnitudes, non-decreasing in current
+    target = sign * fd
+    if target <= f[0]:
+        return currents[0]
+    for k in range(currents.shape[0] - 1):
+        if target <= f[k + 1]:
+            span = f[k + 1] - f[k]
+            if span <= 0.0:
+                return currents[k]
+            return currents[k] + (target - f[k]) / span * (currents[k + 1] - currents[k])
+    return currents[currents.shape[0] - 1]
+
+
+@numba.njit(inline="always")
+def _current_generator(v_grid, force_table, currents, fd, v, v_blend, f):
+    """``hil.control.reference._current_generator`` (eq 35 and the low-velocity blend), no allocation."""
+    i = _current_eq35(v_grid, force_table, currents, fd, v, f)
+    if v_blend > 0.0 and abs(v) < v_blend:
+        i *= abs(v) / v_blend
+    return i
+
+
+@numba.njit(inline="always")
+def _current_rates(x, i_cmd, p, out):
+    """The coil-current rows ``out[14:18]`` of ``plant.vehicle._derivatives`` (lag or coil), step for step."""
+    for c in range(4):
+        icmd = i_cmd[c]
+        if icmd < 0.0:
+            icmd = 0.0
+        elif icmd > p[_P_IMAX]:
+            icmd = p[_P_IMAX]
+        if p[_P_COIL] > 0.0:
+            i = x[14 + c]
+            ld = coil_inductance(i, p[_P_LSTEP], p, _P_LTAB, int(p[_P_LN]))
+            u = coil_voltage(i, icmd, p[_P_RES], ld, p[_P_TAU], p[_P_VSUP])
+            out[14 + c] = (u - p[_P_RES] * i) / ld
+        else:
+            out[14 + c] = (icmd - x[14 + c]) / p[_P_TAU]
+
+
+@numba.njit(inline="always")
+def _advance(
+    x, t0, period, n_sub, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, dx, buf, aux, reuse
+):
+    """``plant.vehicle._advance`` step for step (RK4, ``n_sub`` sub-steps); its arrays in ``buf``, ``aux``.
+
+    ``reuse`` (the fast setting): the first stage is the derivative the last period ended with
+    (``dx``, at the same state and time to rounding) with its coil-current rows for the new
+    command, instead of a new evaluation: one evaluation of ``4 n_sub + 1`` saved.
+    """
+    n = x.shape[0]
+    h = period / n_sub
+    tol = EDGE_TOLERANCE_M
+    k1 = buf[0]
+    k2 = buf[1]
+    k3 = buf[2]
+    k4 = buf[3]
+    xt = buf[4]
+    for s in range(n_sub):
+        t = t0 + s * h
+        if reuse and s == 0:
+            for j in range(n):
+                k1[j] = dx[j]
+            _current_rates(x, i_cmd, p, k1)
+        else:
+            _derivatives_inlined(
+                t, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k1, aux, tol
+            )
+        for j in range(n):
+            xt[j] = x[j] + 0.5 * h * k1[j]
+        _derivatives_inlined(
+            t + 0.5 * h, xt, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k2, aux, tol
+        )
+        for j in range(n):
+            xt[j] = x[j] + 0.5 * h * k2[j]
+        _derivatives_inlined(
+            t + 0.5 * h, xt, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k3, aux, tol
+        )
+        for j in range(n):
+            xt[j] = x[j] + h * k3[j]
+        _derivatives_inlined(
+            t + h, xt, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k4, aux, -tol
+        )
+        for j in range(n):
+            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    t_end = t0 + n_sub * h
+    _derivatives_inlined(t_end, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, dx, aux, tol)
+
+
+@numba.njit(inline="always")
+def _control(law, g, first, body, wheel, prev_body, v_grid, force_table, currents, scratch, cmd, fd):
+    """One controller step per corner: desired force ``fd`` and coil current ``cmd`` (the Python laws)."""
+    for c in range(4):
+        b = body[c]
+        w = wheel[c]
+        v = w - b
+        if law == LAW_SKYHOOK_MODIFIED:  # SkyhookReference.step, modified_skyhook_force
+            f = g[_G_CMS] * (g[_G_ALPHA] * (w - b) - (1.0 - g[_G_ALPHA]) * b)
+        elif law == LAW_FIXED:  # FixedCurrentController.step: no generator
+            _map_forces(v_grid, force_table, v, scratch)
+            fd[c] = _interp(g[_G_CURRENT], currents, scratch)
+            cmd[c] = g[_G_CURRENT]
+            continue
+        elif law == LAW_SKYHOOK_ONOFF:  # skyhook_onoff_coefficient * (w - b)
+            coef = g[_G_CMAX] if b * (b - w) > 0.0 else g[_G_CMIN]
+            f = coef * (w - b)
+        elif law == LAW_SKYHOOK_CONTINUOUS:  # skyhook_continuous_force
+            f = -g[_G_CSKY] * b
+            if not f * v > 0.0:
+                f = 0.0
+        elif law == LAW_GROUNDHOOK:  # groundhook_force
+            f = g[_G_CGND] * w
+            if not f * v > 0.0:
+                f = 0.0
+        elif law == LAW_HYBRID:  # hybrid_force
+            sky = -g[_G_CSKY] * b
+            if not sky * v > 0.0:
+                sky = 0.0
+            gnd = g[_G_CGND] * w
+            if not gnd * v > 0.0:
+                gnd = 0.0
+            f = g[_G_ALPHA] * sky + (1.0 - g[_G_ALPHA]) * gnd
+        else:  # LAW_ADD, LAW_SH_ADD: backward-difference body acceleration, 0 on the first step
+            acc = 0.0 if first else (b - prev_body[c]) / g[_G_PERIOD]
+            rel = b - w
+            coef = g[_G_CMAX] if acc * rel > 0.0 else g[_G_CMIN]  # add_coefficient
+            if law == LAW_SH_ADD:  # sh_add_coefficient
+                a = g[_G_SHALPHA]
+                if acc * acc - a * a * b * b <= 0.0:
+                    coef = g[_G_CMAX] if b * (b - w) > 0.0 else g[_G_CMIN]
+            f = coef * (w - b)
+        fd[c] = f
+        cmd[c] = _current_generator(v_grid, force_table, currents, f, v, g[_G_BLEND], scratch)
+    for c in range(4):
+        prev_body[c] = body[c]
+
+
+@cached_kernel
+def _closed_loop(
+    x, dx, aux, n, period, n_sub, thresholds, delay, p, road_s, road_z, road_n, offset, speed, mr, kind,
+    law, g, v_grid, force_table, currents, trace, desired,
+):  # fmt: skip
+    """``run_mil``'s tick loop: sensors at t_k, controller, plant over [t_k, t_k+1], output row k+1.
+
+    ``n_sub`` sub-steps per period; with ``thresholds`` (not empty) ``n_sub + j`` in a period
+    whose highest coil current (at its start or commanded) exceeds ``thresholds[:j]``.
+    Returns the number of sub-steps taken.
+    """
+    total = 0
+    i_cmd = np.zeros(4)
+    in_force = np.zeros(4)
+    cmd = np.zeros(4)
+    fd = np.zeros(4)
+    body = np.empty(4)
+    wheel = np.empty(4)
+    prev_body = np.zeros(4)
+    scratch = np.empty(currents.shape[0])
+    buf = np.empty((5, x.shape[0]))
+    for k in range(n + 1):
+        for c in range(4):  # Plant.sensors()
+            body[c] = aux[c, _A_VS]
+            wheel[c] = x[10 + c]
+        _control(law, g, k == 0, body, wheel, prev_body, v_grid, force_table, currents, scratch, cmd, fd)
+        for c in range(4):
+            desired[k, c] = fd[c]
+        if k == n:
+            break
+        for c in range(4):
+            i_cmd[c] = in_force[c] if delay else cmd[c]
+        ns = n_sub
+        if thresholds.shape[0] > 0:
+            top = 0.0
+            for c in range(4):
+                top = max(top, x[14 + c], i_cmd[c])
+            j = 0
+            while j < thresholds.shape[0] and top > thresholds[j]:
+                j += 1
+            ns = n_sub + j
+        total += ns
+        _advance(
+            x,
+            k * period,
+            period,
+            ns,
+            i_cmd,
+            p,
+            road_s,
+            road_z,
+            road_n,
+            offset,
+            speed,
+            mr,
+            kind,
+            dx,
+            buf,
+            aux,
+            thresholds.shape[0] > 0,
+        )
+        for c in range(4):
+            in_force[c] = cmd[c]
+        _fill_outputs((k + 1) * period, x, dx, aux, i_cmd, trace[k + 1])
+    return total
+
+
+# --- the run ---------------------------------------------------------------------------------
+
+
+def substep_thresholds(
+    damper: MRDamper,
+    params: VehicleParams = PAPER_PARAMS,
+    *,
+    period_s: float = CONTROL_PERIOD_S,
+    n_min: int = FAST_MIN_SUBSTEPS,
+    n_max: int = DEFAULT_SUBSTEPS,
+    limit: float | None = None,
+) -> np.ndarray:
+    """Coil currents (A) up to which ``n_min``, ``n_min + 1``, ... ``n_max - 1`` sub-steps suffice.
+
+    The stiff part of the plant is the MR damper's yield force near zero velocity (its tanh
+    regularisation): a slope ``k_d(I) = dF/dv`` at ``v = 0`` between a wheel and the body
+    gives the eigenvalue ``lambda = k_d (1/m_u + 1/m_s + r^2/I_xx + q^2/I_yy)`` (the stiffest
+    corner), and ``n`` sub-steps suffice while ``(T / n) lambda <= limit``
+    (default :data:`FAST_STIFFNESS_LIMIT`). ``k_d`` grows with
+    the current (the yield-stress table is non-decreasing), so each count holds up to a current.
+    """
+    limit = FAST_STIFFNESS_LIMIT if limit is None else float(limit)
+    grid = np.linspace(0.0, damper.max_current_a, CURRENT_GRID_POINTS)
+    dv = SLOPE_DV_MPS
+    slope = (damper.force(dv, grid) - damper.force(-dv, grid)) / (2.0 * dv)
+    inv_mass = np.max(
+        1.0 / np.asarray(params.mu_kg, dtype=float)
+        + 1.0 / params.body_mass_kg
+        + np.asarray(params.roll_arm_m, dtype=float) ** 2 / params.ixx_kgm2
+        + np.asarray(params.pitch_arm_m, dtype=float) ** 2 / params.iyy_kgm2
+    )
+    lam = np.maximum.accumulate(slope * inv_mass)
+    out = []
+    for n_sub in range(n_min, n_max):
+        ok = (period_s / n_sub) * lam <= limit
+        out.append(grid[ok][-1] if ok[0] else -1.0)  # -1: not even at 0 A
+    return np.array(out, dtype=float)
+
+
+def _substeps(n_substeps) -> tuple[int, bool]:
+    if n_substeps == FAST:
+        return FAST_MIN_SUBSTEPS, True
+    if isinstance(n_substeps, bool) or not isinstance(n_substeps, (int, np.integer)) or n_substeps < 1:
+        raise ValueError(f"n_substeps: must be an integer >= 1 or {FAST!r}, got {n_substeps!r}")
+    return int(n_substeps), False
+
+
+def run_compiled(
+    scenario: Scenario,
+    controller,
+    *,
+    damper: MRDamper | None = None,
+    model: ModelConfig | str | None = None,
+    n_substeps: int | str = DEFAULT_SUBSTEPS,
+    params: VehicleParams = PAPER_PARAMS,
+    command_delay_ticks: int = COMMAND_DELAY_TICKS,
+) -> RunResult:
+    """``run_mil(scenario, controller, ...)`` in one compiled call; the same :class:`RunResult`.
+
+    ``controller`` is a controller object of a supported class (:func:`supports`) or one of
+    :data:`CONTROLLER_NAMES`, built on the characteristic curves of the plant's damper
+    (``damper``, else the model's). ``n_substeps`` is a fixed count (the default,
+    :data:`~plant.vehicle.DEFAULT_SUBSTEPS`, equals ``run_mil`` bit for bit) or
+    :data:`FAST` (``"fast"``: for the laws of :data:`FAST_LAWS` and the passive car
+    :data:`FAST_MIN_SUBSTEPS` sub-steps and more in the periods where the damper is stiff,
+    :func:`substep_thresholds`; for the other laws the default). The other arguments are
+    ``run_mil``'s. The controller object is reset, not stepped: its own state afterwards
+    (``last_desired_force_n``, ADD's last velocity) is that of ``reset()``; the run's desired
+    forces are in the result. Raises :class:`UnsupportedController` for any other controller.
+    """
+    return run_compiled_counted(
+        scenario,
+        controller,
+        damper=damper,
+        model=model,
+        n_substeps=n_substeps,
+        params=params,
+        command_delay_ticks=command_delay_ticks,
+    )[0]
+
+
+def run_compiled_counted(
+    scenario: Scenario,
+    controller,
+    *,
+    damper: MRDamper | None = None,
+    model: ModelConfig | str | None = None,
+    n_substeps: int | str = DEFAULT_SUBSTEPS,
+    params: VehicleParams = PAPER_PARAMS,
+    command_delay_ticks: int = COMMAND_DELAY_TICKS,
+) -> tuple[RunResult, int]:
+    """:func:`run_compiled` and the number of RK4 sub-steps the plant took over the run."""
+    if command_delay_ticks not in (0, 1):
+        raise ValueError(f"command_delay_ticks: must be 0 or 1, got {command_delay_ticks}")
+    n_sub, adaptive = _substeps(n_substeps)
+    if isinstance(controller, str):
+        if controller not in CONTROLLER_NAMES:
+            raise ValueError(f"controller: {controller!r} is not one of {', '.join(CONTROLLER_NAMES)}")
+        semi_active = controller != "passive"
+    else:
+        _law_of(controller)  # refuses an unsupported one before any work
+        semi_active = bool(controller.semi_active)
+    plant = make_plant(scenario, semi_active, params=params, damper=damper, n_substeps=n_sub, model=model)
+    if isinstance(controller, str):
+        controller = make_controller(controller, plant.damper)
+    law = _law_of(controller)
+    used = get_model(scenario.model if model is None else model)
+    n = int(round(scenario.duration_s / CONTROL_PERIOD_S))
+    trace = np.empty((n + 1, N_OUTPUTS))
+    desired = np.zeros((n + 1, 4))
+    controller.reset()
+    plant.sample(trace[0])
+    if law is None:  # the passive car: constant zero command, as run_mil
+        trace[1:] = plant.run_open_loop(n)
+        result = RunResult(scenario.name, controller.name, CONTROL_PERIOD_S, trace, desired, used)
+        return result, n * n_sub
+    if adaptive and law.code not in FAST_LAWS:  # not validated fast: the default sub-steps
+        n_sub, adaptive = DEFAULT_SUBSTEPS, False
+    thresholds = substep_thresholds(plant.damper, params) if adaptive else np.zeros(0)
+    m = controller.damper_map
+    p, road_s, road_z, road_n, offset, speed, mr, kind = plant._model
+    total = _closed_loop(
+        plant.x,
+        plant._dx,
+        plant._aux,
+        n,
+        plant.period_s,
+        n_sub,
+        thresholds,
+        int(command_delay_ticks),
+        p,
+        road_s,
+        road_z,
+        road_n,
+        offset,
+        float(speed),
+        np.array(mr, dtype=float),  # a writable copy: one kernel signature whatever the damper's flags
+        int(kind),
+        law.code,
+        law.gains,
+        np.array(m.velocity_mps, dtype=float),
+        np.array(m.force_n, dtype=float),
+        np.array(m.current_a, dtype=float),
+        trace,
+        desired,
+    )
+    return RunResult(scenario.name, controller.name, CONTROL_PERIOD_S, trace, desired, used), int(total)
+
+
+def run_auto(scenario: Scenario, controller, **kwargs) -> RunResult:
+    """:func:`run_compiled` when it :func:`supports` ``controller``, else :func:`~hil.sim.mil.run_mil`.
+
+    ``kwargs`` are :func:`run_compiled`'s; ``n_substeps="fast"`` falls back to the default
+    sub-steps for a controller only ``run_mil`` runs (a controller name must be compiled).
+    """
+    if supports(controller):
+        return run_compiled(scenario, controller, **kwargs)
+    if isinstance(controller, str):
+        raise ValueError(f"controller: {controller!r} is not one of {', '.join(CONTROLLER_NAMES)}")
+    if kwargs.get("n_substeps") == FAST:
+        kwargs["n_substeps"] = DEFAULT_SUBSTEPS
+    return run_mil(scenario, controller, **kwargs)

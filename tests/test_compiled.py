@@ -1,0 +1,403 @@
+"""The compiled closed loop (hil/sim/compiled.py) against the Python loop, its fast setting, its cache."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hil.analysis.metrics import RMS_METRICS, run_metrics
+from hil.control.family import (
+    AccelerationDrivenDamper,
+    FixedCurrentController,
+    HybridSkyGround,
+    MixedSkyhookADD,
+    SkyhookOnOff,
+)
+from hil.control.reference import SkyhookReference, map_currents_a
+from hil.sim.compiled import (
+    CONTROLLER_NAMES,
+    FAST,
+    FAST_LAWS,
+    FAST_MIN_SUBSTEPS,
+    UnsupportedController,
+    _law_of,
+    make_controller,
+    run_compiled,
+    run_compiled_counted,
+    substep_thresholds,
+    supports,
+)
+from hil.sim.mil import run_mil
+from plant import kernel_cache
+from plant.kernel_cache import cached_kernel, call_tree, tree_hash
+from plant.models import MODELS, damper_for
+from plant.scenario import BUILTIN_SCENARIOS, load_scenario
+from plant.vehicle import DEFAULT_SUBSTEPS
+
+ROOT = Path(__file__).resolve().parent.parent
+#: Every bump of the built-in scenarios is over by 1.3 s (the combined test's rear right wheel).
+SHORT_S = 1.5
+DAMPERS = {name: damper_for(name) for name in MODELS}
+NAMES = [n for n in CONTROLLER_NAMES if n != "reference"]  # "reference" is "semi_active" again
+FAST_BOUND = 1e-3  # 0.1 %
+
+
+def _short(name: str, duration_s: float = SHORT_S):
+    return dataclasses.replace(load_scenario(name), duration_s=duration_s)
+
+
+def _python_and_compiled(sc, controller_name, model, **kwargs):
+    damper = DAMPERS[model]
+    py = run_mil(sc, make_controller(controller_name, damper), damper=damper, model=model, **kwargs)
+    cc = run_compiled(sc, make_controller(controller_name, damper), damper=damper, model=model, **kwargs)
+    return py, cc
+
+
+def _assert_same_run(py, cc):
+    assert (cc.scenario, cc.controller, cc.period_s, cc.model) == (
+        py.scenario,
+        py.controller,
+        py.period_s,
+        py.model,
+    )
+    np.testing.assert_array_equal(cc.trace, py.trace)
+    np.testing.assert_array_equal(cc.desired_force_n, py.desired_force_n)
+    mp, mc = run_metrics(py), run_metrics(cc)
+    for metric in RMS_METRICS:
+        assert mc["rms"][metric] == pytest.approx(mp["rms"][metric], rel=1e-12, abs=0.0), metric
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+@pytest.mark.parametrize("scenario", BUILTIN_SCENARIOS)
+@pytest.mark.parametrize("controller", NAMES)
+def test_equal_to_the_python_loop(model, scenario, controller):
+    """Every compiled law, both models, the three tests: the same trace as run_mil, bit for bit."""
+    py, cc = _python_and_compiled(_short(scenario), controller, model)
+    if controller != "passive":
+        assert np.max(py.corners("current")) > 0.0 or controller == "passive_soft"
+    _assert_same_run(py, cc)
+
+
+MAP = DAMPERS["paper"].characteristic_curves()
+FINE_MAP = DAMPERS["paper"].characteristic_curves(currents_a=map_currents_a(0.05))
+#: Controllers with gains other than the defaults: the kernel must take them from the object.
+CUSTOM = {
+    "skyhook_gains": lambda: SkyhookReference(MAP, alpha=0.3, cms=8000.0, v_blend_mps=0.0),
+    "skyhook_fine_map": lambda: SkyhookReference(FINE_MAP),
+    "fixed_1.5A": lambda: FixedCurrentController(MAP, 1.5),
+    "onoff_gains": lambda: SkyhookOnOff(MAP, c_max=2.0e4, c_min=1.0e3, v_blend_mps=0.01),
+    "hybrid_gains": lambda: HybridSkyGround(MAP, alpha=0.2, c_sky=3000.0, c_gnd=7000.0),
+    "add_period": lambda: AccelerationDrivenDamper(MAP, period_s=0.002),
+    "sh_add_alpha": lambda: MixedSkyhookADD(MAP, alpha_radps=5.0),
+}
+
+
+@pytest.mark.parametrize("delay", [0, 1])
+@pytest.mark.parametrize("name", sorted(CUSTOM))
+def test_equal_with_other_gains_delays_and_substeps(name, delay):
+    sc = _short("combined", 1.2)
+    damper = DAMPERS["paper"]
+    n_sub = 3 if delay else DEFAULT_SUBSTEPS
+    py = run_mil(sc, CUSTOM[name](), damper=damper, n_substeps=n_sub, command_delay_ticks=delay)
+    cc = run_compiled(sc, CUSTOM[name](), damper=damper, n_substeps=n_sub, command_delay_ticks=delay)
+    _assert_same_run(py, cc)
+
+
+def test_a_name_builds_the_controller_on_the_plants_damper():
+    sc = _short("roll", 0.8)
+    for model in MODELS:
+        by_name = run_compiled(sc, "skyhook_modified", model=model)
+        damper = damper_for(model)
+        by_object = run_compiled(sc, make_controller("skyhook_modified", damper), damper=damper, model=model)
+        np.testing.assert_array_equal(by_name.trace, by_object.trace)
+    assert run_compiled(sc, "reference").controller == "semi_active"
+
+
+class _Subclassed(SkyhookReference):
+    """A subclass may have changed the law: the kernel does not know it."""
+
+
+def test_other_controllers_are_refused():
+    from hil.sim.sil import FirmwareController
+
+    sc = _short("roll", 0.1)
+    for ctrl in (_Subclassed(MAP), FirmwareController()):
+        assert not supports(ctrl)
+        with pytest.raises(UnsupportedController, match="run_mil"):
+            run_compiled(sc, ctrl)
+    assert supports("groundhook") and supports(SkyhookReference(MAP)) and not supports("firmware")
+    with pytest.raises(ValueError, match="controller"):
+        run_compiled(sc, "firmware")
+    for bad in (0, 2.5, "faster", True):
+        with pytest.raises(ValueError, match="n_substeps"):
+            run_compiled(sc, "semi_active", n_substeps=bad)
+    with pytest.raises(ValueError, match="command_delay_ticks"):
+        run_compiled(sc, "semi_active", command_delay_ticks=2)
+
+
+# --- the fast setting --------------------------------------------------------------------------
+
+FAST_NAMES = [
+    n for n in NAMES if n == "passive" or _law_of(make_controller(n, DAMPERS["paper"])).code in FAST_LAWS
+]
+SLOW_NAMES = [n for n in NAMES if n not in FAST_NAMES]
+
+
+def _relative_differences(fast, ref) -> dict:
+    mf, mr = run_metrics(fast)["rms"], run_metrics(ref)["rms"]
+    return {m: (abs(mf[m] - mr[m]) / mr[m] if mr[m] else abs(mf[m])) for m in RMS_METRICS}
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_the_fast_setting_keeps_every_rms_metric_within_0p1_pct(model):
+    """The semi-active MIL (float reference) and the laws of FAST_LAWS, whole 5 s runs, all three tests."""
+    damper = DAMPERS[model]
+    worst = {}
+    for scenario in BUILTIN_SCENARIOS:
+        sc = load_scenario(scenario)
+        ref = run_mil(sc, SkyhookReference(damper.characteristic_curves()), damper=damper, model=model)
+        fast, substeps = run_compiled_counted(sc, "semi_active", damper=damper, model=model, n_substeps=FAST)
+        n = len(fast.trace) - 1
+        assert FAST_MIN_SUBSTEPS * n <= substeps < 3 * n  # 2 per period, more in a few stiff ones
+        worst[("semi_active", scenario)] = _relative_differences(fast, ref)
+        for name in FAST_NAMES:
+            if name in ("semi_active", "skyhook_modified"):
+                continue
+            ref = run_compiled(sc, name, damper=damper, model=model)  # == run_mil (test above)
+            fast = run_compiled(sc, name, damper=damper, model=model, n_substeps=FAST)
+            worst[(name, scenario)] = _relative_differences(fast, ref)
+    for key, diffs in worst.items():
+        for metric, diff in diffs.items():
+            assert diff < FAST_BOUND, (model, key, metric, diff)
+    # the bound is not empty: the fast runs differ from the 8-sub-step ones
+    assert max(max(d.values()) for d in worst.values()) > 1e-6
+
+
+def test_the_fast_setting_runs_the_switching_laws_at_the_default_substeps():
+    sc = _short("roll", 0.8)
+    for name in SLOW_NAMES:
+        fast, substeps = run_compiled_counted(sc, name, n_substeps=FAST)
+        default = run_compiled(sc, name)
+        np.testing.assert_array_equal(fast.trace, default.trace)
+        assert substeps == DEFAULT_SUBSTEPS * (len(fast.trace) - 1)
+    assert {"skyhook_onoff", "groundhook", "add", "sh_add"} <= set(SLOW_NAMES)
+
+
+def test_substep_thresholds_follow_the_dampers_stiffness():
+    paper = substep_thresholds(DAMPERS["paper"])
+    vehicle = substep_thresholds(DAMPERS["vehicle"])
+    for thr in (paper, vehicle):
+        assert thr.shape == (DEFAULT_SUBSTEPS - FAST_MIN_SUBSTEPS,)
+        assert np.all(np.diff(thr) >= 0.0)  # more sub-steps hold to higher currents
+    # the paper's damper is the stiffer one (26 ohm coil, 3 A map): it needs more sub-steps earlier
+    assert paper[0] < vehicle[0] < DAMPERS["vehicle"].max_current_a
+    # a looser limit allows more current per count; at the RK4 stability limit 2 sub-steps hold to ~1 A
+    assert np.all(substep_thresholds(DAMPERS["paper"], limit=2.0) >= paper)
+
+
+# --- the kernel cache ----------------------------------------------------------------------------
+
+
+def test_the_call_tree_reaches_other_files_and_their_constants():
+    from hil.sim.compiled import _closed_loop
+
+    functions, constants = call_tree(_closed_loop.py_func)
+    names = {f"{f.__module__}.{f.__qualname__}" for f in functions}
+    assert {
+        "plant.mr_damper.mr_damper_force",
+        "plant.road.profile_height",
+        "plant.vehicle._derivatives",
+        "hil.sim.compiled._current_generator",
+    } <= names
+    assert ("plant.mr_damper", "VALVE_C_MIN") in constants and ("plant.vehicle", "CORNER_TRACK") in constants
+
+
+def test_the_tree_hash_changes_with_a_callees_file_and_a_constant(tmp_path, monkeypatch):
+    (tmp_path / "kc_callee.py").write_text(
+        "import numba\nK = 2.0\n\n@numba.njit\ndef helper(x):\n    return 3.0 * x\n"
+    )
+    (tmp_path / "kc_caller.py").write_text(
+        "import numba\nfrom kc_callee import K, helper\n\n"
+        "@numba.njit\ndef kernel(x):\n    return helper(x) + K\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import kc_caller
+
+    try:
+        before = tree_hash(kc_caller.kernel.py_func)
+        monkeypatch.setattr(kc_caller, "K", 5.0)
+        assert tree_hash(kc_caller.kernel.py_func) != before
+        monkeypatch.setattr(kc_caller, "K", 2.0)
+        assert tree_hash(kc_caller.kernel.py_func) == before
+        callee = tmp_path / "kc_callee.py"
+        callee.write_text(callee.read_text().replace("3.0 * x", "4.0 * x"))
+        assert tree_hash(kc_caller.kernel.py_func) != before
+    finally:
+        sys.modules.pop("kc_caller", None)
+        sys.modules.pop("kc_callee", None)
+
+
+def test_cached_kernel_owns_its_cache():
+    with pytest.raises(ValueError, match="cache"):
+        cached_kernel(cache=True)
+
+
+def _run_script(script: str, env: dict, cwd: Path, timeout=300) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-c", script], env=env, cwd=cwd, capture_output=True, text=True, timeout=timeout
+    )
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _env(cache: Path, **extra) -> dict:
+    env = dict(os.environ)
+    env.pop(kernel_cache.CACHE_SWITCH_ENV, None)
+    env[kernel_cache.CACHE_DIR_ENV] = str(cache)
+    env.update(extra)
+    return env
+
+
+MIL_SCRIPT = textwrap.dedent(
+    """
+    import dataclasses, hashlib, json, os, time
+    from plant.kernel_cache import recording_compiles
+    with recording_compiles() as compiled:
+        from hil.control.reference import PassiveController, SkyhookReference
+        from hil.sim.mil import run_mil
+        from plant.mr_damper import MRDamper
+        from plant.scenario import load_scenario
+        sc = dataclasses.replace(load_scenario("combined"), duration_s=0.3)
+        while os.environ.get("GO_FILE") and not os.path.exists(os.environ["GO_FILE"]):
+            time.sleep(0.01)
+        damper = MRDamper.from_design()
+        runs = [run_mil(sc, SkyhookReference(damper.characteristic_curves()), damper=damper),
+                run_mil(sc, PassiveController())]
+    digest = hashlib.sha256(b"".join(r.trace.tobytes() for r in runs))
+    print(json.dumps({"compiled": compiled, "digest": digest.hexdigest()}))
+    """
+)
+
+
+def test_two_processes_compile_at_once_and_the_next_one_compiles_nothing(tmp_path):
+    """The plant's call-tree-cached kernels, an empty cache, two processes compiling them at the same time."""
+    cache = tmp_path / "cache"
+    go = tmp_path / "go"
+    env = _env(cache, GO_FILE=str(go))
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", MIL_SCRIPT], env=env, cwd=tmp_path, stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True,
+        )
+        for _ in range(2)
+    ]  # fmt: skip
+    time.sleep(0.5)
+    go.touch()  # both start compiling the same kernels now
+    first = []
+    for proc in procs:
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+        first.append(json.loads(out.strip().splitlines()[-1]))
+    for result in first:
+        assert {"plant.vehicle._advance", "plant.vehicle._run_ticks"} <= set(result["compiled"])
+    assert first[0]["digest"] == first[1]["digest"]
+    assert not list(cache.glob("*.tmp.*"))  # no write left half done
+    again = _run_script(MIL_SCRIPT, env, tmp_path)
+    assert again["compiled"] == []  # numba compiled nothing: every kernel came from the cache
+    assert again["digest"] == first[0]["digest"]
+    assert any(cache.glob("plant.vehicle._advance-*.nbi"))  # where the docs say
+
+
+CLOSED_LOOP_SCRIPT = textwrap.dedent(
+    """
+    import dataclasses, hashlib, json
+    from plant.kernel_cache import recording_compiles
+    with recording_compiles() as compiled:
+        from hil.sim.compiled import run_compiled
+        from plant.scenario import load_scenario
+        sc = dataclasses.replace(load_scenario("combined"), duration_s=0.3)
+        runs = [run_compiled(sc, name, model=model, n_substeps=n_sub) for name in ("semi_active", "add")
+                for model in ("paper", "vehicle") for n_sub in (8, "fast")]
+    digest = hashlib.sha256(b"".join(r.trace.tobytes() + r.desired_force_n.tobytes() for r in runs))
+    print(json.dumps({"compiled": compiled, "digest": digest.hexdigest()}))
+    """
+)
+
+
+def test_a_second_process_loads_the_closed_loop_without_compiling(tmp_path):
+    """The user's own cache (warm after the tests above; if not, the first process fills it)."""
+    env = dict(os.environ)
+    env.pop(kernel_cache.CACHE_SWITCH_ENV, None)
+    _run_script(CLOSED_LOOP_SCRIPT, env, tmp_path)
+    first = _run_script(CLOSED_LOOP_SCRIPT, env, tmp_path)
+    assert first["compiled"] == []
+    sc = _short("combined", 0.3)
+    cases = [(name, model, n) for name in ("semi_active", "add") for model in MODELS for n in (8, FAST)]
+    here = [run_compiled(sc, name, model=model, n_substeps=n_sub) for name, model, n_sub in cases]
+    digest = hashlib.sha256(b"".join(r.trace.tobytes() + r.desired_force_n.tobytes() for r in here))
+    assert first["digest"] == digest.hexdigest()
+
+
+def test_the_cache_lives_where_the_docs_say_and_switches_off(monkeypatch, tmp_path):
+    from hil.sim.compiled import _closed_loop
+
+    monkeypatch.delenv(kernel_cache.CACHE_DIR_ENV, raising=False)
+    assert kernel_cache.cache_dir().parts[-2:] == (kernel_cache.APP_NAME, "kernels")
+    monkeypatch.setenv(kernel_cache.CACHE_DIR_ENV, str(tmp_path))
+    assert kernel_cache.cache_dir() == tmp_path
+    monkeypatch.setenv(kernel_cache.CACHE_SWITCH_ENV, "off")
+    assert not kernel_cache.cache_enabled() and _closed_loop._cache.cache_path is None
+    monkeypatch.setenv(kernel_cache.CACHE_SWITCH_ENV, "on")
+    assert kernel_cache.cache_enabled()
+
+
+PLANT_SCRIPT = textwrap.dedent(
+    """
+    import json
+    import numpy as np
+    import plant
+    from plant.kernel_cache import recording_compiles
+    with recording_compiles() as compiled:
+        from plant.mr_damper import MRDamper
+        from plant.scenario import load_scenario
+        from plant.vehicle import Plant
+        car = Plant(load_scenario("roll").road, damper=MRDamper.from_design(), n_substeps=2)
+        car.x[10:14] = 0.1  # the wheels moving: the damper force matters
+        for _ in range(60):
+            car.step([1.0, 1.0, 1.0, 1.0])
+    print(json.dumps({"where": plant.__file__, "compiled": compiled, "x": car.x.tolist()}))
+    """
+)
+
+
+def test_an_edit_to_a_called_function_in_another_file_invalidates_the_cached_kernel(tmp_path):
+    """A copy of `plant`: run, run again (nothing compiled), edit mr_damper_force, run: recompiled."""
+    root = tmp_path / "copy"
+    shutil.copytree(ROOT / "plant", root / "plant", ignore=shutil.ignore_patterns("__pycache__"))
+    env = _env(tmp_path / "cache", PYTHONPATH=str(root))
+    first = _run_script(PLANT_SCRIPT, env, tmp_path)
+    assert Path(first["where"]).is_relative_to(root)
+    assert {"plant.vehicle._advance", "plant.vehicle._derivatives"} <= set(first["compiled"])
+    second = _run_script(PLANT_SCRIPT, env, tmp_path)
+    assert second["compiled"] == [] and second["x"] == first["x"]
+    source = root / "plant" / "mr_damper.py"
+    text = source.read_text()
+    line = "    return params[P_VISCOUS_NSPM] * v_rel_mps + f_yield * math.tanh("
+    assert text.count(line) == 1
+    source.write_text(
+        text.replace(line, "    return 2.0 * params[P_VISCOUS_NSPM] * v_rel_mps + f_yield * math.tanh(")
+    )
+    edited = _run_script(PLANT_SCRIPT, env, tmp_path)
+    assert {"plant.vehicle._advance", "plant.mr_damper.mr_damper_force"} <= set(edited["compiled"])
+    assert edited["x"] != first["x"]
