@@ -30,6 +30,8 @@ kind): 1 at long wavelengths, 0.63 at 0.1 cycles/m for B = 1.475 m, below 0.01 a
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.special import k1
 
@@ -97,6 +99,14 @@ def coherence(n_cycles_per_m, model: str = "isotropic", track_width_m: float = T
     return np.where(x > 0.0, np.nan_to_num(gamma, nan=0.0), 1.0)
 
 
+@functools.lru_cache(maxsize=8)
+def _grid_coherence(model: str, track_width_m: float) -> np.ndarray:
+    """:func:`coherence` on the whole periodic grid's frequencies (the same for every road: once)."""
+    gamma = coherence(np.arange(PERIOD_POINTS // 2 + 1) * (1.0 / PERIOD_M), model, track_width_m)
+    gamma.flags.writeable = False
+    return gamma
+
+
 def _spectrum(rng: np.random.Generator, amplitude: np.ndarray) -> np.ndarray:
     """One-sided complex spectrum with the given amplitudes and uniform random phases."""
     phase = rng.uniform(0.0, 2.0 * np.pi, amplitude.size)
@@ -124,12 +134,22 @@ def iso8608_heights(
     rng = np.random.default_rng(seed)
     left = _spectrum(rng, amplitude)
     other = _spectrum(rng, amplitude)
-    gamma = coherence(n, coherence_model, track_width_m)
+    gamma = _grid_coherence(coherence_model, float(track_width_m))
     right = gamma * left + np.sqrt(1.0 - gamma**2) * other
     # irfft(X)[k] = (1/N) sum X_m exp(2 pi i m k / N) over both halves: the factor N / 2 makes
     # each one-sided bin a cosine of amplitude |X_m| (no bin is at 0 or Nyquist: both are outside the band).
     scale = PERIOD_POINTS / 2.0
     return np.fft.irfft(left, PERIOD_POINTS) * scale, np.fft.irfft(right, PERIOD_POINTS) * scale
+
+
+@functools.lru_cache(maxsize=4)
+def _heights(road_class: str, seed: int, band: tuple, coherence_model: str, track_width_m: float):
+    """:func:`iso8608_heights`, kept for the last few roads of a process (read-only): a sweep over
+    controllers and gains runs every road many times, and a road costs about 0.1 s to draw."""
+    left, right = iso8608_heights(road_class, seed, band, coherence_model, track_width_m)
+    left.flags.writeable = False
+    right.flags.writeable = False
+    return left, right
 
 
 def iso8608_tracks(
@@ -144,7 +164,7 @@ def iso8608_tracks(
     """Left and right :class:`~plant.road.Profile` from ``start_m`` to ``end_m`` (grid points covering it)."""
     if not end_m - start_m < PERIOD_M:
         raise ValueError(f"iso8608: {end_m - start_m} m is longer than the period of {PERIOD_M} m")
-    left, right = iso8608_heights(road_class, seed, band_cycles_per_m, coherence_model, track_width_m)
+    left, right = _heights(road_class, seed, tuple(band_cycles_per_m), coherence_model, float(track_width_m))
     first, last = np.floor(start_m / SAMPLE_SPACING_M), np.ceil(end_m / SAMPLE_SPACING_M)
     k = np.arange(first, last + 1).astype(np.int64)
     s = k * SAMPLE_SPACING_M

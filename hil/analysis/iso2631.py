@@ -32,6 +32,7 @@ filter is the cascade of the sections as second-order sections, run from rest
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -144,8 +145,14 @@ def _check_fs(fs_hz: float) -> None:
 
 
 def digital_sos(weighting: Weighting, fs_hz: float) -> np.ndarray:
-    """Second-order sections (``scipy.signal.sosfilt`` layout) of the weighting at ``fs_hz``."""
+    """Second-order sections (``scipy.signal.sosfilt`` layout) of the weighting at ``fs_hz``
+    (designed once per weighting and rate; each caller gets its own copy)."""
     _check_fs(fs_hz)
+    return _digital_sos(weighting, float(fs_hz)).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _digital_sos(weighting: Weighting, fs_hz: float) -> np.ndarray:
     rows = []
     for b, a, fc in analog_sections(weighting):
         wc = _omega(fc)

@@ -38,6 +38,9 @@ class OutputDir:
     """``with OutputDir(path) as out:`` locks ``path``, clears the previous run's entries, and
     ``out.begin(names, patterns)`` / ``out.finish()`` record this run's."""
 
+    #: The command whose manifest this is (a subclass for another command sets its own).
+    tool = MANIFEST_TOOL
+
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self._lock_fd: int | None = None
@@ -55,7 +58,7 @@ class OutputDir:
         except BlockingIOError:
             os.close(fd)
             raise OutputDirError(
-                f"another hil run is writing to {self.path}; wait for it or choose another --out"
+                f"another {self.tool} is writing to {self.path}; wait for it or choose another --out"
             ) from None
         self._lock_fd = fd
         try:
@@ -80,7 +83,7 @@ class OutputDir:
             data = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             return None
-        if not isinstance(data, dict) or data.get("tool") != MANIFEST_TOOL:
+        if not isinstance(data, dict) or data.get("tool") != self.tool:
             return None
         return data
 
@@ -102,7 +105,7 @@ class OutputDir:
         if foreign:
             shown = ", ".join(foreign[:FOREIGN_SHOWN]) + (", ..." if len(foreign) > FOREIGN_SHOWN else "")
             raise OutputDirError(
-                f"{self.path} holds {len(foreign)} entries that hil run did not write ({shown}); "
+                f"{self.path} holds {len(foreign)} entries that {self.tool} did not write ({shown}); "
                 "give an empty or new --out directory"
             )
         for name in entries:
@@ -116,18 +119,16 @@ class OutputDir:
 
     def begin(self, names: list[str], patterns: list[str]) -> None:
         """Record what this run may create, before it creates anything."""
-        self._write_manifest(
-            {"tool": MANIFEST_TOOL, "finished": False, "entries": names, "patterns": patterns}
-        )
+        self._write_manifest({"tool": self.tool, "finished": False, "entries": names, "patterns": patterns})
 
     def finish(self) -> None:
         """Record what this run did create."""
         self._write_manifest(
-            {"tool": MANIFEST_TOOL, "finished": True, "entries": self._entries(), "patterns": []}
+            {"tool": self.tool, "finished": True, "entries": self._entries(), "patterns": []}
         )
 
     def _write_manifest(self, data: dict) -> None:
-        data = {"tool": MANIFEST_TOOL, **data}
+        data = {"tool": self.tool, **data}
         write_atomic(self.path / MANIFEST_NAME, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
     def child(self, name: str) -> Path:

@@ -1,0 +1,343 @@
+"""One sweep row's run and its ride metrics, and the loop running the rows on any executor.
+
+:func:`run_case` is the task: a module-level function of one picklable :class:`~hil.sweep.spec.Case`,
+so that a process pool and a Dask cluster run the same code. It never raises: a row that cannot
+run, fails, or whose state goes non-finite comes back with ``valid = False``, its ``status`` and
+its ``reason``, and no metric (every metric column empty), so it is never counted as a result.
+
+Every simulation of a sweep goes through :func:`simulate` (today
+:func:`hil.sim.compiled.run_auto`, the compiled closed loop); that is the one place to change
+how a run is simulated.
+
+The numba kernels compile once per process: a process pool's workers call :func:`warm_up` when
+they start (``initializer``), a Dask cluster's workers once through ``Client.run``; every run
+after that reuses the compiled code.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib
+import importlib.metadata
+import math
+import platform
+import signal
+import sys
+from collections.abc import Callable
+from concurrent.futures import Executor, as_completed
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from hil.analysis.ride import ride_metrics
+from hil.analysis.validity import non_finite_reasons
+from hil.control.family import CONTROLLERS
+from hil.control.reference import PassiveController, SkyhookReference
+from hil.sim.compiled import run_auto
+from hil.sim.mil import RunResult
+from hil.sweep.spec import (
+    AXIS_ORDER,
+    BUILTIN_SCENARIOS,
+    GAIN_PREFIX,
+    GAINS,
+    ISO8608_ROAD,
+    PASSIVE_OE,
+    VEHICLE_AXES,
+    Case,
+    SweepError,
+    check_axis_value,
+    check_gain_value,
+)
+from plant.models import get_model
+from plant.mr_damper import MRDamper
+from plant.params import PAPER_PARAMS
+from plant.scenario import ScenarioError, scenario_from_dict
+from plant.vehicle import coil_electrics
+
+#: Metric columns of the table, in order (SI units in the names; ``docs/sweep.md``, "Columns").
+METRIC_COLUMNS = (
+    "cg_wk_rms_mps2",
+    "cg_wk_vdv_mps1_75",
+    "cg_wk_mtvv_mps2",
+    "cg_wk_crest_factor",
+    "seat_wk_rms_mps2",
+    "seat_wk_vdv_mps1_75",
+    "seat_wk_mtvv_mps2",
+    "seat_wk_crest_factor",
+    "roll_we_rms_radps2",
+    "roll_we_vdv_radps1_75",
+    "pitch_we_rms_radps2",
+    "pitch_we_vdv_radps1_75",
+    "tyre_load_rms_over_static",
+    "tyre_load_peak_over_static",
+    "wheel_off_ground_s",
+    "travel_peak_m",
+    "travel_rms_m",
+    "time_on_stops_s",
+    "peak_current_a",
+    "coil_peak_power_w",
+    "coil_energy_j",
+    "coil_mean_power_w",
+)
+STATUS_COLUMNS = ("valid", "status", "reason")
+RESULT_COLUMNS = (*METRIC_COLUMNS, *STATUS_COLUMNS)
+#: ``status`` values: a result, a row whose parameters cannot run, a state gone non-finite,
+#: an exception in the run.
+STATUS_OK = "ok"
+STATUS_INVALID = "invalid_parameters"
+STATUS_NON_FINITE = "non_finite"
+STATUS_FAILED = "failed"
+STATUSES = (STATUS_OK, STATUS_INVALID, STATUS_NON_FINITE, STATUS_FAILED)
+REASON_MAX_CHARS = 300
+#: Length of the warm-up runs that compile the kernels (s).
+WARM_UP_DURATION_S = 0.01
+
+
+@functools.cache
+def _damper() -> MRDamper:
+    return MRDamper.from_design()
+
+
+@functools.cache
+def _damper_map():
+    return _damper().characteristic_curves()
+
+
+def _road_data(case: Case) -> dict:
+    """The scenario's TOML data for the row's road, its speed, duration and model set from the row."""
+    p = case.params
+    if p["road"] == ISO8608_ROAD:
+        data = {
+            "name": "iso8608",
+            "road": {"kind": ISO8608_ROAD, "class": p["road_class"], "seed": p["road_seed"]},
+        }
+    elif p["road"] in BUILTIN_SCENARIOS:
+        text = resources.files("plant.scenarios").joinpath(f"{p['road']}.toml").read_text()
+        data = tomllib.loads(text)
+    else:
+        data = dict(case.road_data)
+    for key in ("speed_mps", "speed_kmh", "fault"):
+        data.pop(key, None)
+    data.update(speed_kmh=p["speed_kmh"], duration_s=p["duration_s"], model=p["model"])
+    return data
+
+
+def build_controller(name: str, gains: dict, damper_map):
+    """The row's controller: a family law from ``CONTROLLERS`` (with its gains) or the OE car."""
+    if name == PASSIVE_OE:
+        return PassiveController()
+    if name == "skyhook_modified" and gains:  # the registry's factory takes the map alone
+        controller = SkyhookReference(damper_map, **gains)
+        controller.name = name
+        return controller
+    return CONTROLLERS[name](damper_map, **gains)
+
+
+def check_row(case: Case) -> None:
+    """Every value of the row against its limits (a sampled one too): a :class:`SweepError`."""
+    p = case.params
+    for axis in AXIS_ORDER:
+        if p[axis] is not None and axis != "road":
+            check_axis_value(axis, p[axis], axis, base=None)
+    known = GAINS[p["controller"]]
+    for column, value in p.items():
+        if column.startswith(GAIN_PREFIX) and value is not None:
+            check_gain_value(known[column[len(GAIN_PREFIX) :]], value, column)
+
+
+def simulate(scenario, controller, *, params, damper, model, n_substeps) -> RunResult:
+    """The one function through which a sweep runs the plant: the compiled closed loop
+    (:func:`hil.sim.compiled.run_auto`, equal to ``run_mil`` to the bit at a whole number of
+    sub-steps) for every controller it compiles, ``run_mil`` for the rest; ``n_substeps``
+    ``"fast"`` is the compiled loop's adaptive setting (``docs/model.md``, "The compiled loop")."""
+    return run_auto(scenario, controller, params=params, damper=damper, n_substeps=n_substeps, model=model)
+
+
+def _finite_or_none(x) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def measure(run: RunResult, params, damper: MRDamper | None) -> dict:
+    """The metric columns of one run (``damper`` None: the OE car, no coil)."""
+    ride = ride_metrics(run, params, stop_clearance_m=run.model.stops)
+    comfort = ride["comfort"]
+    holding = ride["road_holding"]["overall"]
+    space = ride["working_space"]["overall"]
+    out = {
+        "cg_wk_rms_mps2": comfort["cg_vertical"]["weighted_rms_mps2"],
+        "cg_wk_vdv_mps1_75": comfort["cg_vertical"]["vdv_mps1_75"],
+        "cg_wk_mtvv_mps2": comfort["cg_vertical"]["mtvv_mps2"],
+        "cg_wk_crest_factor": comfort["cg_vertical"]["crest_factor"],
+        "seat_wk_rms_mps2": comfort["seat_vertical"]["weighted_rms_mps2"],
+        "seat_wk_vdv_mps1_75": comfort["seat_vertical"]["vdv_mps1_75"],
+        "seat_wk_mtvv_mps2": comfort["seat_vertical"]["mtvv_mps2"],
+        "seat_wk_crest_factor": comfort["seat_vertical"]["crest_factor"],
+        "roll_we_rms_radps2": comfort["roll"]["weighted_rms_radps2"],
+        "roll_we_vdv_radps1_75": comfort["roll"]["vdv_radps1_75"],
+        "pitch_we_rms_radps2": comfort["pitch"]["weighted_rms_radps2"],
+        "pitch_we_vdv_radps1_75": comfort["pitch"]["vdv_radps1_75"],
+        "tyre_load_rms_over_static": holding["dynamic_load_rms_over_static"],
+        "tyre_load_peak_over_static": holding["dynamic_load_peak_over_static"],
+        "wheel_off_ground_s": holding["time_any_wheel_off_ground_s"],
+        "travel_peak_m": space["travel_peak_m"],
+        "travel_rms_m": space["travel_rms_m"],
+        "time_on_stops_s": space["time_any_on_stops_s"],
+        "peak_current_a": None,
+        "coil_peak_power_w": None,
+        "coil_energy_j": None,
+        "coil_mean_power_w": None,
+    }
+    if damper is not None:
+        # what hil.analysis.report.coil_summary reports, from the same function; that module is
+        # not imported here, it would load the report's figures and prose into every worker
+        coil = coil_electrics(run.trace, damper, run.model, run.period_s)
+        energy = sum(float(e) for e in coil.energy_j)  # corner order FL, FR, RL, RR: a fixed sum
+        out["peak_current_a"] = float(np.max(run.corners("current")))
+        out["coil_peak_power_w"] = float(np.max(coil.peak_power_w))
+        out["coil_energy_j"] = energy
+        out["coil_mean_power_w"] = energy / (max(run.trace.shape[0] - 1, 1) * run.period_s)
+    return {k: _finite_or_none(v) for k, v in out.items()}
+
+
+def _not_a_result(status: str, reason: str) -> dict:
+    reason = " ".join(reason.split())
+    if len(reason) > REASON_MAX_CHARS:
+        reason = reason[: REASON_MAX_CHARS - 3] + "..."
+    return {**dict.fromkeys(METRIC_COLUMNS), "valid": False, "status": status, "reason": reason}
+
+
+def run_case(case: Case) -> dict:
+    """Run one row and measure it: the result columns (:data:`RESULT_COLUMNS`). Never raises."""
+    p = case.params
+    try:
+        check_row(case)
+        scenario = scenario_from_dict(_road_data(case), source=f"<sweep row {case.index}>")
+        params = PAPER_PARAMS.replace(**{name: p[name] for name in VEHICLE_AXES})
+        semi_active = p["controller"] != PASSIVE_OE
+        controller = build_controller(p["controller"], case.gains, _damper_map())
+    except (SweepError, ScenarioError, ValueError, TypeError) as exc:
+        return _not_a_result(STATUS_INVALID, str(exc))
+    damper = _damper() if semi_active else None
+    try:
+        with np.errstate(all="ignore"):  # a diverging run is caught below, by its trace
+            run = simulate(
+                scenario,
+                controller,
+                params=params,
+                damper=damper,
+                model=get_model(p["model"]),
+                n_substeps=p["n_substeps"],
+            )
+    except Exception as exc:  # noqa: BLE001 -- any failure of a run is that row's result
+        return _not_a_result(STATUS_FAILED, f"{type(exc).__name__}: {exc}")
+    reasons = non_finite_reasons(run.trace, "plant")
+    if reasons:
+        return _not_a_result(STATUS_NON_FINITE, "; ".join(reasons))
+    try:
+        with np.errstate(all="ignore"):
+            metrics = measure(run, params, damper)
+    except Exception as exc:  # noqa: BLE001
+        return _not_a_result(STATUS_FAILED, f"metrics: {type(exc).__name__}: {exc}")
+    return {**metrics, "valid": True, "status": STATUS_OK, "reason": ""}
+
+
+def pool_worker_start() -> None:
+    """A local pool's worker: Ctrl-C is the command's to handle (it stops the pool), then :func:`warm_up`."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    warm_up()
+
+
+def warm_up() -> None:
+    """Compile the plant's kernels in this process: a short passive and semi-active run per model."""
+    damper = _damper()
+    for model in ("paper", "vehicle"):
+        sc = scenario_from_dict(
+            {"name": "warm_up", "duration_s": WARM_UP_DURATION_S, "speed_kmh": 20.0, "model": model}
+        )
+        for controller in (PassiveController(), build_controller("skyhook_modified", {}, _damper_map())):
+            semi = controller.semi_active
+            run = simulate(
+                sc,
+                controller,
+                params=PAPER_PARAMS,
+                damper=damper if semi else None,
+                model=get_model(model),
+                n_substeps=8,
+            )
+            measure(run, PAPER_PARAMS, damper if semi else None)
+
+
+#: Source whose code decides a run's floats: the plant and the host layers a sweep runs (the
+#: command line, the bus, the nodes and the port tools do not touch them).
+SOURCE_PARTS = ("plant", "hil/sweep", "hil/sim", "hil/analysis", "hil/control")
+
+
+@functools.cache
+def source_sha256() -> str:
+    """SHA-256 of the Python source of :data:`SOURCE_PARTS` (relative paths and contents, sorted)."""
+    root = Path(importlib.import_module("plant").__file__).parent.parent
+    digest = hashlib.sha256()
+    for part in SOURCE_PARTS:
+        for path in sorted((root / part).rglob("*.py")):
+            digest.update(path.relative_to(root).as_posix().encode() + b"\0")
+            digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def fingerprint() -> dict:
+    """What makes two processes compute the same floats: the code, its libraries, the processor kind.
+
+    Kept with every finished run: a run made by other code is not reused (``hil.sweep.table``),
+    and the workers of a cluster must all match the process that starts the sweep.
+    """
+    import numba
+
+    return {
+        "source_sha256": source_sha256(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "llvmlite": importlib.metadata.version("llvmlite"),
+        "machine": platform.machine(),
+    }
+
+
+def run_cases(
+    cases,
+    executor: Executor,
+    on_result: Callable[[Case, dict, bool], None],
+    task: Callable[[Case], dict] = run_case,
+) -> int:
+    """Run every case on ``executor`` and call ``on_result(case, result, kept)`` as each finishes.
+
+    Cases of one run id run once. ``kept`` is False for a task whose future failed (a worker
+    process lost, the task not sent): its row is ``failed`` with the error, which says nothing
+    about the row itself, so it is not kept for resuming and the next run tries it again.
+    Returns the number of tasks run.
+    """
+    unique: dict[str, Case] = {}
+    for case in cases:
+        unique.setdefault(case.run_id, case)
+    futures = {executor.submit(task, case): case for case in unique.values()}
+    try:
+        for future in as_completed(futures):
+            case = futures[future]
+            try:
+                result, kept = future.result(), True
+            except Exception as exc:  # noqa: BLE001 -- the task itself never raises: the worker failed
+                result, kept = _not_a_result(STATUS_FAILED, f"worker: {type(exc).__name__}: {exc}"), False
+            on_result(case, result, kept)
+    finally:
+        for future in futures:
+            future.cancel()
+    return len(futures)
