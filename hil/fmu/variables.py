@@ -1,0 +1,361 @@
+"""The FMU's variables: names, types, causality, variability, units and descriptions, in one table.
+
+The slave (:mod:`hil.fmu.slave`) registers exactly these variables, in this order (their
+value references are their positions), and the committed table ``docs/fmu_variables.md`` is
+rendered from the modelDescription.xml that the export writes from them
+(:func:`markdown_table`; ``tests/test_fmu.py`` fails when the file is stale).
+
+The truth outputs are the plant's output columns (:data:`plant.vehicle.OUTPUT_COLUMNS`, by
+the same names and units), less the time (the FMU's time is the master's) and the body and
+wheel velocities per corner, which are the sensor outputs ``BodyVel_<c>`` / ``WheelVel_<c>``
+(the signals of ``PLANT_SENSORS``, dbc/suspension.dbc, before their quantisation to 0.5 mm/s).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+from plant.models import MODELS
+from plant.params import CORNERS, PAPER_PARAMS
+from plant.vehicle import BODY_COLUMNS, CONTROL_PERIOD_S, CORNER_QUANTITIES, DEFAULT_SUBSTEPS
+
+#: The FMU's modelName and modelIdentifier, so its file name is ``MRSuspensionPlant.fmu``.
+MODEL_IDENTIFIER = "MRSuspensionPlant"
+FMU_FILE_NAME = f"{MODEL_IDENTIFIER}.fmu"
+
+#: FMI unit name (Modelica unit syntax) -> exponents of the SI base units (FMI 2.0 ``BaseUnit``).
+UNITS = {
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "s": {"s": 1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "A": {"A": 1},
+    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+}
+#: The plant's unit spellings (plant.vehicle.OUTPUT_COLUMNS) in the FMI unit names above.
+_PLANT_UNITS = {"m/s^2": "m/s2", "rad/s^2": "rad/s2"}
+
+#: What each output column of the plant is (plant/vehicle.py, plant/params.py conventions).
+_BODY_DESCRIPTIONS = {
+    "heave": "body heave at the CG from static equilibrium, up positive",
+    "roll": "body roll angle, positive when the left side rises",
+    "pitch": "body pitch angle, positive when the rear rises (nose down)",
+    "heave_rate": "body heave velocity at the CG, up positive",
+    "roll_rate": "body roll rate",
+    "pitch_rate": "body pitch rate",
+    "body_accel": "body vertical acceleration at the CG (heave acceleration), up positive",
+    "roll_accel": "body roll acceleration",
+    "pitch_accel": "body pitch acceleration",
+}
+_CORNER_DESCRIPTIONS = {
+    "body_disp": "body (sprung) displacement above the corner, up positive",
+    "wheel_disp": "wheel (unsprung) displacement, up positive",
+    "susp_travel": "suspension travel Zu - Zs, compression positive",
+    "damper_vel": "damper velocity dZu - dZs, compression positive",
+    "damper_force": "damper force, with the sign of the damper velocity",
+    "current": "actual damper coil current",
+    "current_cmd": "coil current command in force over the last tick, as held (the plant clips it to 0..3 A)",
+    "tyre_force": "dynamic tyre force Kt (Zr - Zu), positive = more load",
+    "road": "road height under the wheel (with the vehicle model: the tyre's effective road)",
+}
+#: Sensor outputs: FMU name prefix, plant output column, description.
+_SENSORS = (
+    ("BodyVel", "body_vel", "body (sprung) vertical velocity above the corner, up positive: PLANT_SENSORS"),
+    ("WheelVel", "wheel_vel", "wheel (unsprung) vertical velocity, up positive: PLANT_SENSORS"),
+)
+_CORNER_NAMES = {"FL": "front left", "FR": "front right", "RL": "rear left", "RR": "rear right"}
+
+
+@dataclass(frozen=True)
+class Var:
+    """One FMU variable. ``source`` says where its value comes from (see :mod:`hil.fmu.slave`)."""
+
+    name: str
+    type: str  # Real | Integer | String
+    causality: str  # parameter | calculatedParameter | input | output | local
+    variability: str  # constant | fixed | continuous | discrete
+    description: str
+    unit: str | None = None
+    start: object = None
+    """Start value of an input or parameter (the slave's default); None for outputs."""
+    source: str = ""
+    """``column:<name>`` (a plant output column), ``sensor:<column>_<c>``, ``stop:<k>``,
+    ``coil:<k>``, ``tick``; ``param`` or ``input`` for what the master sets."""
+
+
+def _corner(text: str, c: str) -> str:
+    return f"{text}, {_CORNER_NAMES[c]} ({c})"
+
+
+def variables(model: str = "paper", scenario: str = "roll") -> tuple[Var, ...]:
+    """Every variable of the FMU exported with ``model`` and ``scenario`` (their start values)."""
+    if model not in MODELS:
+        raise ValueError(f"model: {model!r} is not one of {sorted(MODELS)}")
+    out: list[Var] = []
+    # inputs: the four coil current commands (what ECU_DAMPER_CMD carries, in A)
+    for c in CORNERS:
+        out.append(
+            Var(
+                f"coil_current_cmd_{c}",
+                "Real",
+                "input",
+                "continuous",
+                _corner("coil current command, held over the step (zero-order hold), clipped to 0..3 A", c),
+                "A",
+                0.0,
+                "input",
+            )
+        )
+    # sensor outputs
+    for prefix, column, text in _SENSORS:
+        for c in CORNERS:
+            out.append(
+                Var(
+                    f"{prefix}_{c}",
+                    "Real",
+                    "output",
+                    "continuous",
+                    _corner(f"{text} {prefix}_{c} before its 0.5 mm/s quantisation", c),
+                    "m/s",
+                    source=f"column:{column}_{c}",
+                )
+            )
+    out.append(
+        Var(
+            "tick",
+            "Integer",
+            "output",
+            "discrete",
+            "1 ms plant ticks since the start (PLANT_SENSORS_Tick before its 16-bit wrap)",
+            source="tick",
+        )
+    )
+    # truth outputs: the plant's output columns
+    for name, unit in BODY_COLUMNS:
+        if name == "t":
+            continue
+        out.append(
+            Var(
+                name,
+                "Real",
+                "output",
+                "continuous",
+                _BODY_DESCRIPTIONS[name],
+                _PLANT_UNITS.get(unit, unit),
+                source=f"column:{name}",
+            )
+        )
+    for quantity, unit in CORNER_QUANTITIES:
+        if quantity in ("body_vel", "wheel_vel"):  # the sensor outputs
+            continue
+        for c in CORNERS:
+            out.append(
+                Var(
+                    f"{quantity}_{c}",
+                    "Real",
+                    "output",
+                    "continuous",
+                    _corner(_CORNER_DESCRIPTIONS[quantity], c),
+                    _PLANT_UNITS.get(unit, unit),
+                    source=f"column:{quantity}_{c}",
+                )
+            )
+    for k, c in enumerate(CORNERS):
+        out.append(
+            Var(
+                f"stop_force_{c}",
+                "Real",
+                "output",
+                "continuous",
+                _corner("end-stop force on the body, up positive (0 without end stops: paper)", c),
+                "N",
+                source=f"stop:{k}",
+            )
+        )
+    for k, c in enumerate(CORNERS):
+        out.append(
+            Var(
+                f"coil_voltage_{c}",
+                "Real",
+                "output",
+                "continuous",
+                _corner(
+                    "coil voltage: the driver's output (vehicle); with paper's current lag, "
+                    "the R i + L(i) di/dt it demands, unlimited",
+                    c,
+                ),
+                "V",
+                source=f"coil:{k}",
+            )
+        )
+    # parameters
+    out += [
+        Var(
+            "model",
+            "String",
+            "parameter",
+            "fixed",
+            f"plant model: {' or '.join(sorted(MODELS))} (plant/models.py)",
+            start=model,
+            source="param",
+        ),
+        Var(
+            "scenario",
+            "String",
+            "parameter",
+            "fixed",
+            "road scenario: the exported one by its name (embedded in the FMU), "
+            "a built-in name (roll, pitch, combined) or a scenario TOML path",
+            start=scenario,
+            source="param",
+        ),
+        Var(
+            "n_substeps",
+            "Integer",
+            "parameter",
+            "fixed",
+            "RK4 sub-steps per 1 ms tick",
+            start=DEFAULT_SUBSTEPS,
+            source="param",
+        ),
+        Var(
+            "command_delay_ticks",
+            "Integer",
+            "parameter",
+            "fixed",
+            "0: the input acts over the step it is set for; 1: one tick of transport delay, "
+            "as the HIL bus and hil sim",
+            start=0,
+            source="param",
+        ),
+        Var(
+            "body_mass_kg",
+            "Real",
+            "parameter",
+            "fixed",
+            "sprung mass",
+            "kg",
+            PAPER_PARAMS.body_mass_kg,
+            "param",
+        ),
+        Var(
+            "ixx_kgm2",
+            "Real",
+            "parameter",
+            "fixed",
+            "roll moment of inertia about the CG",
+            "kg.m2",
+            PAPER_PARAMS.ixx_kgm2,
+            "param",
+        ),
+        Var(
+            "iyy_kgm2",
+            "Real",
+            "parameter",
+            "fixed",
+            "pitch moment of inertia about the CG",
+            "kg.m2",
+            PAPER_PARAMS.iyy_kgm2,
+            "param",
+        ),
+        Var("track_m", "Real", "parameter", "fixed", "track width", "m", PAPER_PARAMS.track_m, "param"),
+        Var("wheelbase_m", "Real", "parameter", "fixed", "wheelbase", "m", PAPER_PARAMS.wheelbase_m, "param"),
+    ]
+    for field, text, unit in (
+        ("ks_npm", "suspension spring stiffness", "N/m"),
+        ("kt_npm", "tyre vertical stiffness", "N/m"),
+        ("mu_kg", "unsprung (wheel) mass", "kg"),
+    ):
+        values = getattr(PAPER_PARAMS, field)
+        for k, c in enumerate(CORNERS):
+            out.append(
+                Var(
+                    f"{field}_{c}",
+                    "Real",
+                    "parameter",
+                    "fixed",
+                    _corner(text, c),
+                    unit,
+                    float(values[k]),
+                    "param",
+                )
+            )
+    out += [
+        Var(
+            "period_s",
+            "Real",
+            "local",
+            "constant",
+            "the plant's tick: every doStep size is a whole number of ticks",
+            "s",
+            CONTROL_PERIOD_S,
+            "param",
+        ),
+        Var(
+            "scenario_duration_s",
+            "Real",
+            "calculatedParameter",
+            "fixed",
+            "length of the scenario's road in time: the FMU steps no further than start time + this",
+            "s",
+            None,
+            "calculated",
+        ),
+    ]
+    names = [v.name for v in out]
+    if len(set(names)) != len(names):  # pragma: no cover - a programming error
+        raise AssertionError("duplicate FMU variable names")
+    return tuple(out)
+
+
+def unit_definitions() -> ET.Element:
+    """The ``UnitDefinitions`` element of modelDescription.xml (FMI 2.0 section 2.2.2)."""
+    root = ET.Element("UnitDefinitions")
+    for name, exponents in UNITS.items():
+        unit = ET.SubElement(root, "Unit", {"name": name})
+        ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in exponents.items()})
+    return root
+
+
+# --- the documentation table ---------------------------------------------------------------
+
+TABLE_HEADER = (
+    "<!-- Generated by `hil fmu --out DIR --variables-table docs/fmu_variables.md` from the\n"
+    "     modelDescription.xml of the default export (model paper, scenario roll); do not edit. -->\n"
+    "\n"
+    "# FMU variables\n"
+    "\n"
+    "The variables of `MRSuspensionPlant.fmu` (`docs/fmu.md`), in value-reference order. Start\n"
+    "values are those of `hil fmu` with its defaults (`--model paper --scenario roll`).\n"
+    "\n"
+    "| # | name | type | causality | variability | unit | start | description |\n"
+    "| ---: | --- | --- | --- | --- | --- | --- | --- |\n"
+)
+
+
+def markdown_table(model_description_xml: bytes | str) -> str:
+    """The variables table of ``docs/fmu_variables.md``, read from a modelDescription.xml."""
+    root = ET.fromstring(model_description_xml)
+    rows = []
+    for sv in root.find("ModelVariables"):
+        typed = next(iter(sv))
+        cells = [
+            sv.get("valueReference"),
+            f"`{sv.get('name')}`",
+            typed.tag,
+            sv.get("causality", "local"),
+            sv.get("variability", "continuous"),
+            typed.get("unit", ""),
+            typed.get("start", ""),
+            (sv.get("description") or "").replace("|", "\\|"),
+        ]
+        rows.append("| " + " | ".join(cells) + " |\n")
+    return TABLE_HEADER + "".join(rows)
