@@ -134,6 +134,19 @@ def test_delayed_commands_arrive_late_and_in_order(bus_dir, tmp_path, scenario):
     assert stats["commands_rejected"]["counter"] == 0  # in order: no wrong sequence
 
 
+def test_delayed_sensor_frames_leave_a_log_in_time_order(bus_dir, tmp_path, scenario):
+    """The ECU answers a tick's released sensor frames before the plant sends that tick's status:
+    the logger writes them in timestamp order, so the log reads back (it was refused before)."""
+    from hil.logs.candump import read_candump_log
+
+    rows, trace, paths = _run(scenario, tmp_path / "o", ["delay:PLANT_SENSORS@100-110,ticks=2"])
+    frames = read_candump_log(paths["log"])  # strict: refuses a timestamp earlier than the last
+    stamps = [f.timestamp_ns for f in frames]
+    assert stamps == sorted(stamps)
+    tick_110 = [f for f in frames if f.timestamp_ns - frames[0].timestamp_ns == 110_000_000]
+    assert [f.arbitration_id for f in tick_110] == [0x100, 0x201, 0x100, 0x100]  # as the plant sent them
+
+
 def test_babbling_node_is_survived(bus_dir, tmp_path, scenario):
     rows, trace, paths = _run(scenario, tmp_path / "o", ["babble@400-500,rate=5000"])
     log = paths["log"].read_text().splitlines()

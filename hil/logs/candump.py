@@ -97,6 +97,7 @@ class LogFrame:
     is_error: bool = False
     dlc: int = 0  # remote frames: requested length; data frames: len(data)
     data: bytes = b""
+    is_rx: bool = True  # False for a frame the logging node sent (a trailing " T")
 
 
 def _bad(path, lineno: int, text: str, reason: str) -> LogFormatError:
@@ -138,6 +139,7 @@ def parse_candump_line(text: str, lineno: int = 0, path="<log>") -> LogFrame:
         timestamp_text=f"{sec}.{frac}",
         channel=m["channel"],
         is_extended=extended,
+        is_rx=m["direction"] != "T",
     )
     is_error = extended and bool(can_id & CAN_ERR_FLAG)
     if extended and not is_error and can_id > CAN_EFF_MASK:
@@ -269,3 +271,47 @@ class CandumpWriter:
     def close(self) -> None:
         self.file.flush()
         self.file.close()
+
+
+class TimeOrderedWriter:
+    """A :class:`CandumpWriter` that writes the frames in timestamp order, given them up to
+    ``window_s`` out of it.
+
+    In lockstep the frames carry the simulated time of their tick, and the nodes do not
+    send in one sequence: the ECU may answer a tick's sensor frame (stamped half a period
+    later) before the plant has sent the rest of that tick, e.g. its ``PLANT_STATUS`` or
+    frames a delay fault releases then. The plant sends nothing of the next tick before
+    the ECU has answered, so no frame arrives more than one period behind the newest.
+    This writer holds each frame until one at least ``window_s`` newer has arrived, then
+    writes in timestamp order, frames of equal time in the order they arrived (so the
+    fault-free log, already in order, is written unchanged). A frame older than what was
+    already written is still written, where it arrived: the strict reader then refuses
+    the log and the run's verdict says so; it is never silently moved.
+    """
+
+    def __init__(self, writer: CandumpWriter, window_s: float) -> None:
+        import heapq
+
+        self._heapq = heapq
+        self.writer = writer
+        self.window = float(window_s)
+        self.held: list = []  # (timestamp, arrival, msg)
+        self.arrivals = 0
+        self.newest = float("-inf")
+
+    @property
+    def count(self) -> int:
+        """Frames given so far (written or held)."""
+        return self.writer.count + len(self.held)
+
+    def write(self, msg: can.Message) -> None:
+        self._heapq.heappush(self.held, (msg.timestamp, self.arrivals, msg))
+        self.arrivals += 1
+        self.newest = max(self.newest, msg.timestamp)
+        while self.held and self.held[0][0] <= self.newest - self.window:
+            self.writer.write(self._heapq.heappop(self.held)[2])
+
+    def close(self) -> None:
+        while self.held:
+            self.writer.write(self._heapq.heappop(self.held)[2])
+        self.writer.close()

@@ -36,12 +36,14 @@ from hil.bus.config import bus_config, open_bus
 from hil.bus.lockstep import EPOCH_S, is_marker
 from hil.faults.env import fault_env
 from hil.faults.inserter import unwrap_tick
-from hil.logs.candump import CandumpWriter
+from hil.logs.candump import CandumpWriter, TimeOrderedWriter
 from hil.nodes.launch import (
     ECU_NODE_MODULE,
     NODE_CPUS_ENV,
     PLANT_NODE_MODULE,
     HilRunError,
+    calibration_for_model,
+    ecu_firmware_args,
     exit_description,
     node_command,
     node_cpus,
@@ -52,6 +54,7 @@ from hil.nodes.launch import (
 from hil.nodes.outage import EcuOutage, sensor_tick
 from hil.nodes.run_bus import RunBus
 from plant.scenario import Scenario
+from plant.vehicle import CONTROL_PERIOD_S
 
 DRAIN_QUIET_S = 0.3
 ECU_EXIT_TIMEOUT_S = 5.0
@@ -74,8 +77,14 @@ def run_hil(
     epoch_s: float = EPOCH_S,
     model: str | None = None,
     supply_v: float | None = None,
+    ecu: str = "python",
 ) -> dict:
     """One semi-active HIL run; returns the paths written, the bus's statistics and its description.
+
+    ``ecu`` is the firmware the ECU node steps (``python``, ``c``, ``pil``: ``hil-ecu
+    --ecu``), on the calibration of the plant model's damper
+    (:func:`hil.nodes.launch.calibration_for_model`: ``--calibration vehicle`` for the
+    ``vehicle`` model).
 
     ``shared_channel`` puts the run on that udsbus channel instead of a private bus
     (:class:`RunBus`); ``epoch_s`` is the lockstep time of tick 0; ``model`` names the
@@ -88,6 +97,7 @@ def run_hil(
     ``kill:ECU`` fault with ``restart=R`` is an outage of R ticks (:class:`EcuOutage`).
     """
     run = _HilRun(scenario, out_dir, mode, list(faults), RunBus(shared_channel), epoch_s, model, supply_v)
+    run.ecu_firmware = ecu_firmware_args(ecu, calibration_for_model(model or scenario.model))
     try:
         run.open_logger()
         run.place_logger_and_hub()
@@ -154,7 +164,8 @@ class _HilRun:
         self.ecus: list[subprocess.Popen] = []
         self.outage: EcuOutage | None = None
         self.logger_bus = None
-        self.writer: CandumpWriter | None = None
+        self.writer: CandumpWriter | TimeOrderedWriter | None = None
+        self.ecu_firmware: list[str] = []  # hil-ecu --ecu/--calibration (run_hil sets them)
 
     def _fault_env(self, node: str, log_name: str, **kwargs) -> dict:
         return fault_env(
@@ -198,6 +209,8 @@ class _HilRun:
         except (can.CanError, ValueError, OSError) as exc:
             raise HilRunError(f"cannot open the bus ({self.bus.description}): {exc}") from None
         self.writer = CandumpWriter(self.log_path, channel=str(channel or "vcan0"))
+        if self.mode == "lockstep":  # simulated timestamps: a tick's frames may arrive interleaved
+            self.writer = TimeOrderedWriter(self.writer, window_s=CONTROL_PERIOD_S)
 
     def place_logger_and_hub(self) -> None:
         if self.cpus:
@@ -217,6 +230,7 @@ class _HilRun:
                 str(self.out_dir / f"ecu_events{suffix}.jsonl"),
                 "--first-run",
                 str(first_tick),
+                *self.ecu_firmware,
             ),
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
