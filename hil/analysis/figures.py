@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -45,20 +46,47 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+#: A panel is drawn on a symmetric-log axis when the semi-active peak exceeds the passive peak
+#: by this factor: on a linear axis the passive trace would be a flat line at that scale.
+SYMLOG_PEAK_RATIO = 5.0
+
+
+def _moving(passive: np.ndarray, semi: np.ndarray) -> bool:
+    return bool(np.any(passive != 0.0) or np.any(semi != 0.0))
+
+
 def body_motion(passive: RunResult, semi: RunResult, out_dir: Path, command: str) -> Path:
-    """Time histories passive vs semi-active of every Table metric (Figs 13, 17, 22)."""
-    metrics = list(RMS_METRICS)
-    fig, axes = plt.subplots(len(metrics), 1, figsize=(8, 2.0 * len(metrics)), sharex=True)
-    for ax, metric in zip(axes, metrics, strict=False):
-        for run, style in ((passive, "--"), (semi, "-")):
-            y = metric_series(run, metric)
+    """Time histories passive vs semi-active of every Table metric that moves (Figs 13, 17, 22).
+
+    A metric that is zero throughout both runs (roll in the pitch test) gets no panel; the
+    title says which were left out. A panel whose semi-active peak is more than
+    :data:`SYMLOG_PEAK_RATIO` times the passive one is drawn on a symmetric-log axis (linear
+    within the decade above the passive RMS), so that both traces stay readable; its y label says so.
+    """
+    series = {m: (metric_series(passive, m), metric_series(semi, m)) for m in RMS_METRICS}
+    metrics = [m for m, (p, s) in series.items() if _moving(p, s)]
+    still = [TITLES[m] for m in RMS_METRICS if m not in metrics]
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(8, 2.0 * len(metrics)), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for ax, metric in zip(axes, metrics, strict=True):
+        p_y, s_y = series[metric]
+        for run, y, style, z in ((semi, s_y, "-", 2), (passive, p_y, "--", 3)):  # passive on top
             t = run.col("t")[-y.size :]
-            ax.plot(t, y, style, lw=0.9, label=run.controller.replace("_", "-"))
-        ax.set_ylabel(f"{TITLES[metric]}\n[{RMS_METRICS[metric][1]}]", fontsize=8)
+            ax.plot(t, y, style, lw=0.9, label=run.controller.replace("_", "-"), zorder=z)
+        unit = RMS_METRICS[metric][1]
+        p_peak, s_peak = float(np.abs(p_y).max()), float(np.abs(s_y).max())
+        if p_peak > 0.0 and s_peak > SYMLOG_PEAK_RATIO * p_peak:
+            rms = float(np.sqrt(np.mean(p_y * p_y))) or p_peak
+            ax.set_yscale("symlog", linthresh=10.0 ** math.ceil(math.log10(rms)))  # a decade: clean ticks
+            unit += ", symlog"
+        ax.set_ylabel(f"{TITLES[metric]}\n[{unit}]", fontsize=8)
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{semi.scenario} test: body motion at the CG")
+    title = f"{semi.scenario} test: body motion at the CG"
+    if still:
+        title += f"\n(zero in both runs, not drawn: {', '.join(still)})"
+    fig.suptitle(title, fontsize=10 if still else None)
     fig.tight_layout(rect=(0, 0.02, 1, 0.98))
     _footer(fig, command)
     return _save(fig, out_dir / f"{semi.scenario}_body_motion.png")
@@ -169,20 +197,17 @@ def hil_figure(stats: dict, scenario: str, out_dir: Path, command: str) -> Path:
     )
     ecu = stats.get("ecu") or {}
     errs = {k.removesuffix("_count"): v for k, v in ecu.items() if k.endswith("_count") and v}
-    ax1.text(
-        0.02,
-        0.95,
-        "ECU receive errors: " + (", ".join(f"{k} {v}" for k, v in errs.items()) or "none"),
-        transform=ax1.transAxes,
-        fontsize=7,
-        va="top",
+    ax1.set_xlabel(
+        "ECU receive errors: " + (", ".join(f"{k} {v}" for k, v in errs.items()) or "none"), fontsize=8
     )
+    ax1.set_ylabel("frames in the log")
     ax1.tick_params(axis="x", labelsize=7, rotation=20)
     lat = p["command_latency_s"]
     if lat["histogram_us"]:
         edges = lat["histogram_edges_us"]
         ax2.stairs(lat["histogram_us"], edges, fill=True, alpha=0.6)
         ax2.set_yscale("log")
+        ax2.set_ylabel("commands")
         ax2.set_xlabel("sensor frame sent -> command received [us] (wall clock)")
         ax2.set_title(
             f"command latency: p50 {1e6 * lat['p50']:.0f} us, p99 {1e6 * lat['p99']:.0f} us", fontsize=9
