@@ -77,3 +77,39 @@ def test_subcommand_dbc_option(tmp_path):
     bad = parser.parse_args(["busload", "--dbc", str(broken)])
     with pytest.raises(CliError, match="broken.dbc"):
         bad.func(bad)
+
+
+FOREIGN_DBC = """VERSION ""
+
+BU_: ECU
+
+BO_ 291 STATUS: 8 ECU
+ SG_ Counter : 0|8@1+ (1,0) [0|255] "" Vector__XXX
+
+BA_DEF_ BO_ "GenMsgCycleTime" INT 0 10000;
+BA_DEF_DEF_ "GenMsgCycleTime" 0;
+BA_ "GenMsgCycleTime" BO_ 291 10;
+"""
+
+
+def test_a_database_without_bit_rates_says_what_was_assumed(tmp_path, capsys):
+    import cantools
+
+    foreign = tmp_path / "foreign.dbc"
+    foreign.write_text(FOREIGN_DBC)
+    report = busload.bus_load(cantools.database.load_file(str(foreign)))
+    assert report.assumed == ["Baudrate", "BaudrateCANFD"]
+    assert report.nominal_bitrate == busload.NOMINAL_BITRATE_DEFAULT
+    assert "assumed 500 kbit/s nominal and 2 Mbit/s data phase" in report.assumed_text
+    parser = argparse.ArgumentParser(prog="hil")
+    busload_cmd.add_subparser(parser.add_subparsers())
+    args = parser.parse_args(["busload", "--dbc", str(foreign)])
+    assert args.func(args) == 0
+    assert "no Baudrate or BaudrateCANFD attribute" in capsys.readouterr().out
+    # our own database states both: nothing assumed, nothing said
+    ours = busload.bus_load(cantools.database.load_file(str(DBC_PATH)))
+    assert ours.assumed == [] and ours.assumed_text is None
+    assert "assumed" not in busload.format_report(ours)
+    # a rate given by the caller is not assumed
+    given = busload.bus_load(cantools.database.load_file(str(foreign)), nominal_bitrate=1_000_000)
+    assert given.assumed == ["BaudrateCANFD"]

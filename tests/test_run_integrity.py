@@ -177,7 +177,9 @@ def test_lockstep_logs_start_at_the_epoch_and_read_back(bus_dir, tmp_path, short
     log = tmp_path / "o" / "short" / "can.log"
     frames = read_candump_log(log)  # ordered per channel, or this raises
     assert frames[0].timestamp_ns == 1_700_000_000 * 10**9
-    assert frames[-1].timestamp_ns == 1_700_000_000 * 10**9 + 601 * 10**6  # FINISHED, after tick 600
+    assert (
+        frames[-1].timestamp_ns == 1_700_000_000 * 10**9 + 610 * 10**6
+    )  # FINISHED, a status period after 600
     assert [f.timestamp_ns for f in frames] == sorted(f.timestamp_ns for f in frames)
     assert cli.main(["inspect", str(log)]) == 0
     stamps = [m.timestamp for m in can.LogReader(str(log))]

@@ -221,8 +221,15 @@ def test_two_processes_exchange_classic_and_fd_frames_both_ways(busdir):
     assert {m.channel for m in back} == {"vcan0"}
 
 
-def test_burst_of_10000_frames_arrives_complete_and_in_order(busdir):
+def test_burst_of_10000_frames_arrives_complete_and_in_order(busdir, monkeypatch):
+    """Every frame, in order, when the hub may queue the whole burst for the receiver.
+
+    With the default queue (4096 frames per sender) an unpaced burst of 10 000 outruns a
+    receiver that a loaded machine slows down, and the hub then drops by design (the drop
+    tests below); here the queue holds the burst, so what is checked is the relay itself.
+    """
     count = 10_000
+    monkeypatch.setenv(hub_module.QUEUE_ENV, str(2 * count))
     ready, go = SPAWN.Event(), SPAWN.Event()
     with can.Bus(interface="udsbus", channel="vcan0") as bus:
         peer = _start(_peer_burst, "vcan0", count, ready, go)
@@ -233,6 +240,7 @@ def test_burst_of_10000_frames_arrives_complete_and_in_order(busdir):
         stats = hub_module.request_stats("vcan0")
     assert [int.from_bytes(m.data, "big") for m in received] == list(range(count))
     assert stats["drops_total"] == 0
+    assert stats["max_queue"] == 2 * count
 
 
 def test_three_clients_each_frame_reaches_the_two_others(busdir):
@@ -534,6 +542,14 @@ def test_hil_bus_subcommand_parses_hub_options():
         100,
         bus_cmd._do_bus,
     )
+    # in the foreground the hub runs until interrupted; a hub a client starts exits when idle
+    assert parser.parse_args(["bus"]).idle_s == float("inf")
+    assert parser.parse_args(["bus", "--idle-s", "5"]).idle_s == 5.0
+    from hil.bus.udsbus import hub
+
+    standalone = argparse.ArgumentParser()
+    hub.add_arguments(standalone)
+    assert standalone.parse_args([]).idle_s == hub.DEFAULT_IDLE_S == 2.0
 
 
 def test_can_logger_joins_and_logs_frames_from_another_process(busdir):

@@ -15,7 +15,8 @@ from hil.analysis.ride import ride_metrics, ride_table_rows
 from hil.analysis.sensitivity import VARIANTS
 from hil.files import write_atomic
 from hil.sim.mil import COMMAND_DELAY_TICKS, RunResult
-from plant.mr_damper import MRDamper
+from plant.models import ModelConfig, damper_for
+from plant.mr_damper import MAX_CURRENT_A, MRDamper
 from plant.params import CORNERS
 from plant.vehicle import CONTROL_PERIOD_S, coil_electrics
 
@@ -62,6 +63,21 @@ def coil_summary(semi: RunResult, damper: MRDamper) -> dict:
     }
 
 
+def damper_summary(damper: MRDamper, model: ModelConfig) -> dict:
+    """Which MR damper the semi-active car carries, and what its coil asks of the driver."""
+    design = damper.design
+    r = design.coil_resistance_ohm
+    supply = None if model.coil is None else model.coil.supply_v
+    return {
+        "design": model.damper_name if design == model.damper else "custom",
+        "coil_resistance_ohm": r,
+        "coil_turns": design.coil_turns * design.n_coils,
+        "max_current_a": MAX_CURRENT_A,
+        "voltage_for_max_current_v": r * MAX_CURRENT_A,
+        "max_steady_current_a": None if supply is None else supply / r,
+    }
+
+
 def scenario_summary(passive: RunResult, semi: RunResult, damper: MRDamper | None = None) -> dict:
     """The ``scenarios.<name>`` block of ``summary.json`` (``damper``: the semi-active car's)."""
     p = run_metrics(passive)
@@ -73,7 +89,9 @@ def scenario_summary(passive: RunResult, semi: RunResult, damper: MRDamper | Non
             for m, v in PAPER_TABLES[semi.scenario].items()
         }
     block["model"] = semi.model.name
-    block["semi_active"]["coil"] = coil_summary(semi, damper or MRDamper.from_design())
+    damper = damper or damper_for(semi.model)
+    block["damper"] = damper_summary(damper, semi.model)
+    block["semi_active"]["coil"] = coil_summary(semi, damper)
     block["ride"] = {
         "passive": ride_metrics(passive, stop_clearance_m=passive.model.stops),
         "semi_active": ride_metrics(semi, stop_clearance_m=semi.model.stops),
@@ -332,6 +350,12 @@ def _hil_rows(h: dict) -> list[str]:
     lat = p["command_latency_s"]
     rows = ["| quantity | value |", "| --- | --- |"]
     rows.append(f"| mode | {p['mode']} |")
+    ecu_info = h.get("ecu") or {}
+    if "ecu" in ecu_info:
+        rows.append(
+            f"| ECU firmware, calibration (tables digest) | {ecu_info['ecu']}, "
+            f"{ecu_info.get('calibration')} ({ecu_info.get('calibration_digest')}) |"
+        )
     if "bus" in h:
         rows.append(f"| bus | {h['bus']} |")
     if h.get("hub"):
@@ -375,6 +399,22 @@ def _hil_rows(h: dict) -> list[str]:
     return rows
 
 
+def _damper_line(block: dict) -> str:
+    """Which plant model and MR damper the scenario ran, from its summary block."""
+    d = block["damper"]
+    text = (
+        f"Plant model `{block['model']}`; MR damper of the `{d['design']}` design: coil "
+        f"{d['coil_resistance_ohm']:.3g} ohm, {d['voltage_for_max_current_v']:.3g} V for the "
+        f"{d['max_current_a']:g} A command limit"
+    )
+    if d["max_steady_current_a"] is not None:
+        supply = block["semi_active"]["coil"]["supply_v"]
+        text += (
+            f"; on its {supply:g} V driver the steady current is at most {d['max_steady_current_a']:.3g} A"
+        )
+    return text + "."
+
+
 def write_report(summary: dict, path: Path) -> None:
     """``report.md`` of a summary: verdict, tables per scenario, then the computed explanations."""
     cfg = summary["config"]
@@ -386,13 +426,16 @@ def write_report(summary: dict, path: Path) -> None:
         f"command transport delay {cfg['command_delay_ticks']} tick; MR damper coil time "
         f"constant {1e3 * cfg['coil_time_constant_s']:.1f} ms; controller "
         f"`{cfg['controller']}`. RMS over the whole run of every 1 kHz sample; our units are SI "
-        "(m, rad, s); the paper prints none.",
+        "(m, rad, s); the paper prints none. Improvement % = 100 (passive RMS - semi-active RMS) / "
+        "passive RMS: positive means the semi-active car is better, negative worse.",
         "",
     ]
     if "validity" in summary:
         lines += _verdict_rows(summary["validity"]) + [""]
     for name, block in summary["scenarios"].items():
         lines += [f"## {name} test", "", block.get("description", ""), ""]
+        if "damper" in block:
+            lines += [_damper_line(block), ""]
         lines += _table_rows(name, block) + [""]
         lines += ["Ranges:", ""] + _ranges_rows(name, block) + [""]
         resolution = block["semi_active"].get("spectrum_resolution_hz")
@@ -414,6 +457,8 @@ def write_report(summary: dict, path: Path) -> None:
         if "sensitivity" in block:
             lines += ["Improvement % under the sensitivity variants (`hil.analysis.sensitivity`):", ""]
             lines += _sensitivity_rows(name, block) + [""]
+        elif "sensitivity_skipped" in block:
+            lines += [f"No sensitivity variants: {block['sensitivity_skipped']}.", ""]
         if "ride" in block:
             lines += ["Ride metrics (ISO 2631-1 weighted comfort, road holding, working space):", ""]
             lines += ride_table_rows(block) + [""]

@@ -159,6 +159,30 @@ def node_reasons(plant: dict, ecu_runs: list[dict], ecu_states: list[int], *, fa
     return reasons
 
 
+def calibration_reasons(ecu_runs: list[dict], model) -> list[str]:
+    """The ECU must run the calibration of the plant's damper: its tables' digest against the
+    committed calibration of ``model``'s damper (:func:`hil.twin.calibration.calibration_for_model`).
+
+    An ECU that reports no digest (one not started by ``hil run``) is not checked here.
+    """
+    from hil.twin.calibration import CalibrationError, calibration_for_model, load_calibration
+
+    try:
+        expected = load_calibration(calibration_for_model(model))
+    except CalibrationError as exc:
+        return [f"the ECU's calibration cannot be checked: {exc}"]
+    reasons = []
+    for ecu in ecu_runs:
+        digest = ecu.get("calibration_digest")
+        if digest is not None and digest != expected.digest:
+            reasons.append(
+                f"the ECU ran calibration {ecu.get('calibration')!r} (tables {digest}), but the plant's "
+                f"damper is the {model.damper_name} design, whose calibration {expected.name!r} has "
+                f"tables {expected.digest}: its commands are for another damper"
+            )
+    return reasons
+
+
 def non_finite_reasons(trace: np.ndarray, label: str) -> list[str]:
     """The first tick of ``trace`` (rows = ticks) with a NaN or infinite output, and which."""
     finite = np.isfinite(trace)

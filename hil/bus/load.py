@@ -144,6 +144,22 @@ class BusLoadReport:
     data_bitrate: int
     messages: list[MessageLoad] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)  # messages without a cycle time
+    #: Bit rates neither given nor in the database, taken as the defaults: attribute names.
+    assumed: list[str] = field(default_factory=list)
+
+    @property
+    def assumed_text(self) -> str | None:
+        """One line saying which bit rates were assumed, or None when the database states both."""
+        if not self.assumed:
+            return None
+        rates = {
+            "Baudrate": f"{self.nominal_bitrate / 1e3:g} kbit/s nominal",
+            "BaudrateCANFD": f"{self.data_bitrate / 1e6:g} Mbit/s data phase",
+        }
+        return (
+            f"assumed {' and '.join(rates[a] for a in self.assumed)}: the database has no "
+            f"{' or '.join(self.assumed)} attribute"
+        )
 
     @property
     def total_load(self) -> float:
@@ -176,10 +192,15 @@ def bus_load(db, *, nominal_bitrate: int | None = None, data_bitrate: int | None
     given; the BRS flag from the message attribute ``CANFD_BRS`` (default: on for FD
     frames). Messages without a cycle time are listed in ``skipped``.
     """
+    assumed = []
     if nominal_bitrate is None:
         nominal_bitrate = int(_db_attribute(db, "Baudrate", NOMINAL_BITRATE_DEFAULT))
+        if _db_attribute(db, "Baudrate", None) is None:
+            assumed.append("Baudrate")
     if data_bitrate is None:
         data_bitrate = int(_db_attribute(db, "BaudrateCANFD", DATA_BITRATE_DEFAULT))
+        if _db_attribute(db, "BaudrateCANFD", None) is None:
+            assumed.append("BaudrateCANFD")
     bus_is_fd = str(_db_attribute(db, "BusType", "CAN FD")) == "CAN FD" or any(m.is_fd for m in db.messages)
     rows = []
     skipped = []
@@ -213,14 +234,15 @@ def bus_load(db, *, nominal_bitrate: int | None = None, data_bitrate: int | None
                 load=t / (message.cycle_time * 1e-3),
             )
         )
-    return BusLoadReport(nominal_bitrate, data_bitrate, rows, skipped)
+    return BusLoadReport(nominal_bitrate, data_bitrate, rows, skipped, assumed)
 
 
 def format_report(report: BusLoadReport) -> str:
     """The report as a Markdown table followed by the total."""
     lines = [
         f"Worst-case bus load at {report.nominal_bitrate / 1e3:g} kbit/s nominal, "
-        f"{report.data_bitrate / 1e6:g} Mbit/s data phase (bit stuffing counted)",
+        f"{report.data_bitrate / 1e6:g} Mbit/s data phase (bit stuffing counted)"
+        + (f"; {report.assumed_text}" if report.assumed else ""),
         "",
         "| message | ID | bytes | cycle (ms) | FD/BRS | bits (nominal + data) | frame time (us) | load (%) |",
         "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: |",

@@ -29,6 +29,15 @@ import can
 EPOCH_S = 1_199_145_600.0
 #: Largest epoch accepted (2100-01-01T00:00:00Z): a timestamp must stay a plain Unix time.
 EPOCH_MAX_S = 4_102_444_800.0
+#: The two ways the nodes keep time, named and explained once for every command's ``--help``.
+MODES = ("lockstep", "realtime")
+MODES_HELP = (
+    "lockstep (default): simulated time; the plant sends tick k's sensor frame and waits for the "
+    "ECU's answer before tick k+1, so a run is deterministic, as fast as the processes allow, and "
+    "its log byte-identical from run to run (timestamps from --epoch); realtime: 1 ms ticks of the "
+    "wall clock as on a bench, the plant never waits, late or missing answers are counted as missed "
+    "deadlines (needed with a real ECU on a real adapter)"
+)
 GROUP_BEGIN_ID = 0x7F0
 GROUP_END_ID = 0x7F1
 MARKER_IDS = frozenset({GROUP_BEGIN_ID, GROUP_END_ID})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 
 def _do_bus(args: argparse.Namespace) -> int:
@@ -20,9 +21,15 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
         help="run the virtual CAN FD bus hub (udsbus) of a channel",
         description="Relay CAN (FD) frames between the processes that open "
         "can.Bus(interface='udsbus', channel=CHANNEL). Clients start a hub by themselves "
-        "when none runs; start it here to watch its log, keep it running (--idle-s inf) "
-        "or read its statistics (--stats).",
+        "when none runs, and such a hub exits 2 s after its last client; started here it runs "
+        "in the foreground, logging to stderr, until interrupted (Ctrl-C, SIGTERM) or, with "
+        "--idle-s S, S seconds after its last client. --stats prints a running hub's "
+        "statistics as JSON.",
     )
     hub.add_arguments(parser)
+    for action in parser._actions:  # the foreground hub runs until interrupted
+        if action.dest == "idle_s":
+            action.default = math.inf
+            action.help = "exit after this many seconds without clients (default: never, 'inf')"
     parser.set_defaults(func=_do_bus)
     return parser

@@ -15,7 +15,30 @@ import sys
 from hil.errors import CliError
 
 #: Subcommand modules, in help order. Each has ``add_subparser(subparsers)``.
-SUBCOMMANDS = ("run", "sim", "inspect", "calibrate", "vectors", "footprint", "busload", "bus")
+SUBCOMMANDS = (
+    "run",
+    "sim",
+    "sweep",
+    "inspect",
+    "convert",
+    "replay",
+    "calibrate",
+    "vectors",
+    "footprint",
+    "busload",
+    "bus",
+    "fmu",
+)
+
+
+def package_version() -> str:
+    """The installed distribution's version (``pyproject.toml``), or ``unknown`` when not installed."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("mr-suspension-hil")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
@@ -24,6 +47,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         prog="hil",
         description="HIL toolkit for semi-active (MR damper) suspension ECUs.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for name in SUBCOMMANDS if only is None else (only,):

@@ -25,25 +25,32 @@ from hil.analysis.fault_table import fault_table
 from hil.analysis.hil_stats import hil_stats
 from hil.analysis.metrics import run_metrics
 from hil.bus.dbc import DBC_PATH
-from hil.bus.lockstep import EPOCH_S, check_epoch
+from hil.bus.lockstep import EPOCH_S, MODES_HELP, check_epoch
 from hil.bus.udsbus.paths import check_channel
 from hil.cli.outdir import OutputDir
-from hil.cli.sim import add_model_arguments, model_for, model_words, scenario_names
+from hil.cli.sim import IMPROVEMENT_NOTE, add_model_arguments, model_for, model_words, scenario_names
 from hil.control.reference import PassiveController
 from hil.errors import CliError, RunFailed, Terminated
 from hil.faults.inserter import unwrap_tick
-from hil.faults.spec import FaultSpecError, check_faults_in_run, faults_from_toml, parse_faults
+from hil.faults.spec import KINDS, FaultSpecError, check_faults_in_run, faults_from_toml, parse_faults
 from hil.logs.candump import LogFormatError, parse_candump_line, read_candump_log
+from hil.logs.formats import write_formats
 from hil.logs.inspect import inspect_frames
+from hil.nodes.launch import calibration_for_model, prepare_ecu
 from hil.nodes.plant_node import MODES, read_trace
 from hil.nodes.run import ensure_bus_available, run_hil
+from hil.progress import Progress
 from hil.sim.mil import RunResult, run_mil
-from hil.sim.sil import FirmwareController
-from plant.mr_damper import MRDamper
+from hil.sim.sil import FirmwareController, calibration_for
+from hil.twin.backends import ECU_BACKENDS, FirmwareError
+from hil.twin.calibration import CalibrationError
+from plant.models import damper_for
 from plant.scenario import load_scenario
 from plant.vehicle import CONTROL_PERIOD_S, DEFAULT_SUBSTEPS
 
 DEFAULT_OUT = Path("out/run")
+#: The log formats ``--log-format`` adds to the candump log (``hil.logs.formats``).
+EXTRA_LOG_FORMATS = ("asc", "blf", "mf4")
 EXIT_VALID = 0
 EXIT_INVALID = 3
 ECU_RESTART_STATS = "ecu_stats_restart.json"
@@ -52,6 +59,17 @@ EPILOG = (
     "lost or foreign frames, missed deadlines, errors with no fault inserted, non-finite "
     "states - contradicts its numbers; summary.json lists why); 1 incomplete; 2 bad input."
 )
+
+
+def _log_formats(text: str) -> tuple[str, ...]:
+    names = [n for n in text.split(",") if n]
+    extra = [n for n in names if n != "candump"]
+    unknown = [n for n in extra if n not in EXTRA_LOG_FORMATS]
+    if not names or unknown:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: formats are candump, {', '.join(EXTRA_LOG_FORMATS)} (comma-separated)"
+        )
+    return tuple(dict.fromkeys(extra))
 
 
 def _channel(text: str) -> str:
@@ -89,17 +107,37 @@ def add_subparser(subparsers) -> None:
         epilog=EPILOG,
     )
     parser.add_argument(
-        "--scenario", default="all", help="roll, pitch, combined, all (default), or a TOML file"
+        "--scenario",
+        default="all",
+        help="roll, pitch, combined, all (default), a scenario TOML file, or several of them "
+        "separated by commas (roll,pitch)",
     )
-    parser.add_argument("--mode", choices=MODES, default="lockstep", help="lockstep (default) or realtime")
+    parser.add_argument("--mode", choices=MODES, default="lockstep", help=MODES_HELP)
+    parser.add_argument(
+        "--ecu",
+        choices=ECU_BACKENDS,
+        default="python",
+        help="the ECU's firmware: python (default), c (the C twin firmware_c/ as a host library, "
+        "built with zig) or pil (the C twin built for Cortex-M4, run in the unicorn emulator)",
+    )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output directory ({DEFAULT_OUT})")
     parser.add_argument(
         "--fault",
         action="append",
         default=[],
         metavar="SPEC",
-        help="insert a fault (repeatable), e.g. drop:ECU_DAMPER_CMD@2000-2050 (docs/faults.md); "
-        "added to the scenario file's [[fault]] tables",
+        help="insert a fault (repeatable), KIND:TARGET@FROM-TO[,option=value...], e.g. "
+        f"drop:ECU_DAMPER_CMD@2000-2050; kinds: {', '.join(KINDS)} (docs/faults.md); added to "
+        "the scenario file's [[fault]] tables (default: none)",
+    )
+    parser.add_argument(
+        "--log-format",
+        type=_log_formats,
+        default=(),
+        metavar="FORMAT[,FORMAT...]",
+        help="also write each scenario's log as asc, blf and/or mf4 (comma list, e.g. blf,mf4), "
+        "converted from the candump log, which is always written and is the reference "
+        "(default: candump only)",
     )
     parser.add_argument(
         "--channel",
@@ -124,6 +162,9 @@ def add_subparser(subparsers) -> None:
         help="realtime: a run missing more deadlines (or getting more late commands) than this "
         f"share of its ticks is not valid (default {validity.DEADLINE_MISS_LIMIT_PCT:g} %%)",
     )
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress bar (it is drawn only on a terminal anyway)"
+    )
     parser.set_defaults(func=_do_run)
 
 
@@ -133,9 +174,13 @@ def canonical_command(args) -> str:
         words += ["--scenario", args.scenario]
     if args.mode != "lockstep":
         words += ["--mode", args.mode]
+    if args.ecu != "python":
+        words += ["--ecu", args.ecu]
     words += ["--out", str(args.out)]
     for spec in args.fault:
         words += ["--fault", spec]
+    if args.log_format:
+        words += ["--log-format", ",".join(args.log_format)]
     if args.channel is not None:
         words += ["--channel", args.channel]
     if args.epoch != EPOCH_S:
@@ -182,8 +227,9 @@ def _do_run(args) -> int:
     scenarios = [load_scenario(n) for n in scenario_names(args.scenario)]
     faults_per_scenario = {sc.name: _faults(args, sc) for sc in scenarios}
     ensure_bus_available(args.channel)
+    _check_ecu(args, scenarios)
     command = canonical_command(args)
-    damper = MRDamper.from_design()
+    damper = damper_for(model_for(scenarios[0], args.model, args.supply_v))
     controller = f"firmware over CAN ({args.mode})"
     with OutputDir(args.out) as out:
         run_dirs = {sc.name: out.child(sc.name) for sc in scenarios}
@@ -196,10 +242,12 @@ def _do_run(args) -> int:
         previous_sigterm = signal.signal(signal.SIGTERM, _raise_terminated)
         error: BaseException | None = None
         current = None
+        total = sum(_expected_frames(sc) for sc in scenarios)
+        bar = Progress(total, "hil run", quiet=args.quiet, unit="frame")
         try:
             for sc in scenarios:
                 current = sc
-                _run_scenario(args, sc, faults_per_scenario[sc.name], out.path, command, damper, summary)
+                _run_scenario(args, sc, faults_per_scenario[sc.name], out.path, command, summary, bar)
             summary["complete"] = True
         except BaseException as exc:  # recorded in the summary, then raised again below
             error = exc
@@ -207,6 +255,7 @@ def _do_run(args) -> int:
             summary["incomplete_scenario"] = _partial(run_dirs[current.name]) if current else None
         finally:
             signal.signal(signal.SIGTERM, previous_sigterm)
+            bar.close()
         try:
             _finish(summary, out)
         except OSError as exc:
@@ -243,14 +292,38 @@ def _finish(summary: dict, out: OutputDir) -> None:
         out.finish()
     if not summary["complete"]:
         return  # the caller's one-line error names the cause and the summary
-    written = ", ".join(str(out_dir / name) for name in ("summary.json", "report.md", *summary["scenarios"]))
-    print(f"wrote {written}")
+    for line in written_lines(out_dir, summary):
+        print(line)
     if summary["validity"]["valid"]:
         print("verdict: valid")
     else:
         print(f"verdict: NOT VALID ({len(reasons)} reasons, exit status {EXIT_INVALID}):", file=sys.stderr)
         for r in reasons:
             print(f"  {r}", file=sys.stderr)
+
+
+def written_lines(out_dir: Path, summary: dict) -> list[str]:
+    """The closing lines: every file the run wrote, by where it is, and how to read its percentages."""
+    lines = [f"wrote {out_dir / 'summary.json'}, {out_dir / 'report.md'}"]
+    figures_written = [f for block in summary["scenarios"].values() for f in block.get("figures", [])]
+    if figures_written:
+        lines.append(f"wrote {len(figures_written)} figures in {out_dir}: {', '.join(figures_written)}")
+    for name in summary["scenarios"]:
+        run_dir = out_dir / name
+        files = sorted(p.name for p in run_dir.iterdir() if p.is_file()) if run_dir.is_dir() else []
+        lines.append(f"wrote {len(files)} files in {run_dir}: {', '.join(files)}")
+    lines.append(IMPROVEMENT_NOTE)
+    return lines
+
+
+def _check_ecu(args, scenarios) -> None:
+    """Build (or find) each scenario's firmware before anything runs: a missing toolchain or
+    calibration is one line and exit status 2, not a failed run."""
+    for calibration in sorted({calibration_for_model(args.model or sc.model) for sc in scenarios}):
+        try:
+            prepare_ecu(args.ecu, calibration)
+        except (FirmwareError, CalibrationError) as exc:
+            raise CliError(str(exc)) from None
 
 
 def _raise_terminated(signum, frame):
@@ -323,7 +396,8 @@ def scenario_validity(
     sensors_sent = int(plant["ticks_done"]) + 1 if plant.get("complete") else None
     commands_sent = None
     if len(ecu_runs) == 1:
-        commands_sent = int(ecu_runs[0]["task_runs"]) - int(ecu_runs[0].get("tx_errors", 0))
+        ecu = ecu_runs[0]
+        commands_sent = int(ecu.get("commands_sent", int(ecu["task_runs"]) - int(ecu.get("tx_errors", 0))))
     checked = []
     reasons = []
     if mode == "realtime":
@@ -343,6 +417,8 @@ def scenario_validity(
             log_report, faults=faults, sensors_sent=sensors_sent, commands_sent=commands_sent
         )
     reasons += validity.node_reasons(plant, ecu_runs, validity.ecu_states(paths["ecu_events"]), faults=faults)
+    checked.append("the ECU's calibration against the plant's damper")
+    reasons += validity.calibration_reasons(ecu_runs, semi.model)
     checked.append("finite states")
     reasons += validity.non_finite_reasons(semi.trace, "plant")
     reasons += validity.non_finite_reasons(passive.trace, "passive car's")
@@ -351,14 +427,20 @@ def scenario_validity(
     return block
 
 
-def _run_scenario(args, sc, faults, out_dir, command, damper, summary) -> None:
+#: Frames per tick of a fault-free run, for the progress bar's estimate: a sensor frame and its
+#: command every tick, PLANT_STATUS and ECU_STATUS every tenth.
+FRAMES_PER_TICK = 2.2
+
+
+def _run_scenario(args, sc, faults, out_dir, command, summary, bar) -> None:
     """One scenario: HIL semi-active run, passive MIL run, verdict and report block into ``summary``."""
     t0 = time.perf_counter()
     run_dir = out_dir / sc.name
-    print(f"{sc.name:>9}: HIL {args.mode} run ...", file=sys.stderr, flush=True)
+    bar.set_description(f"hil run {sc.name} ({args.mode})")
+    done = bar.bar.n
 
-    def progress(frames, name=sc.name):
-        print(f"{name:>9}: {frames} frames logged", file=sys.stderr, flush=True)
+    def progress(frames, start=done):
+        bar.update(start + frames - bar.bar.n)
 
     paths = run_hil(
         sc,
@@ -370,8 +452,12 @@ def _run_scenario(args, sc, faults, out_dir, command, damper, summary) -> None:
         epoch_s=args.epoch,
         model=args.model,
         supply_v=args.supply_v,
+        ecu=args.ecu,
     )
+    bar.update(done + _expected_frames(sc) - bar.bar.n)  # the estimate's share of this scenario, done
     model = model_for(sc, args.model, args.supply_v)
+    damper = damper_for(model)
+    logs = write_formats(paths["log"], args.log_format, run_dir) if args.log_format else []
     semi = trace_run(sc.name, paths["trace"], model)
     if semi.trace.shape[0] != _ticks(sc) + 1:
         raise CliError(f"{sc.name}: the truth trace is incomplete ({semi.trace.shape[0]} rows)")
@@ -380,13 +466,16 @@ def _run_scenario(args, sc, faults, out_dir, command, damper, summary) -> None:
     block["description"] = describe(sc)
     block["hil"] = hil_stats(paths["log"], paths["stats"], paths["ecu_stats"])
     block["hil"]["log"] = str(paths["log"].relative_to(out_dir))
+    block["hil"]["logs"] = [str(p.relative_to(out_dir)) for p in (paths["log"], *logs)]
     block["hil"]["bus"] = paths["bus"]
     block["hil"]["hub"] = paths["hub"]
     block["validity"] = scenario_validity(
         paths, semi, passive, mode=args.mode, faults=bool(faults), limit_pct=args.max_missed_pct
     )
     if faults:
-        clean = run_mil(sc, FirmwareController(), damper=damper, model=model)
+        clean = run_mil(
+            sc, FirmwareController(calibration=calibration_for(model)), damper=damper, model=model
+        )
         block["faults"] = fault_table(
             faults, paths, semi.trace, semi.trace.shape[0] - 1, block["semi_active"], run_metrics(clean)
         )
@@ -401,7 +490,11 @@ def _run_scenario(args, sc, faults, out_dir, command, damper, summary) -> None:
     verdict = (
         "valid" if block["validity"]["valid"] else f"NOT VALID ({len(block['validity']['reasons'])} reasons)"
     )
-    print(
+    bar.write(
         f"{sc.name:>9}: heave {imp['heave']:+6.1f} %, jerk {imp['jerk']:+6.1f} %, "
         f"{block['hil']['frames_total']} frames, {verdict} ({time.perf_counter() - t0:.1f} s)"
     )
+
+
+def _expected_frames(sc) -> int:
+    return int(round(_ticks(sc) * FRAMES_PER_TICK))

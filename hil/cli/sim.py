@@ -8,10 +8,13 @@ from pathlib import Path
 
 from hil.analysis import report
 from hil.analysis.describe import describe
-from hil.analysis.sensitivity import sensitivity
+from hil.analysis.sensitivity import VARIANTS, sensitivity
+from hil.control.family import CONTROLLERS as FAMILY
 from hil.control.reference import PassiveController, SkyhookReference
 from hil.errors import CliError
+from hil.progress import Progress
 from hil.sim.mil import run_mil
+from plant.models import PAPER
 from plant.mr_damper import MRDamper
 from plant.scenario import BUILTIN_SCENARIOS, load_scenario
 from plant.vehicle import DEFAULT_SUBSTEPS
@@ -19,7 +22,9 @@ from plant.vehicle import DEFAULT_SUBSTEPS
 DEFAULT_OUT = Path("out/sim")
 #: The plant models (``plant.models.MODELS``), named here so that ``hil --help`` loads no plant.
 MODEL_CHOICES = ("paper", "vehicle")
-CONTROLLERS = ("reference", "firmware")
+#: ``reference`` (the paper's modified skyhook in float64), ``firmware`` (the integer firmware,
+#: SIL) and the float laws of the family (``hil.control.family.CONTROLLERS``).
+CONTROLLERS = ("reference", "firmware", *(n for n in FAMILY if n != "skyhook_modified"))
 
 
 def add_subparser(subparsers) -> None:
@@ -44,13 +49,17 @@ def add_subparser(subparsers) -> None:
         "--controller",
         choices=CONTROLLERS,
         default="reference",
-        help="semi-active controller: the float64 reference (default) or the integer "
-        "firmware behind a simulated bus (SIL)",
+        help="semi-active controller: reference, the paper's modified skyhook in float64 "
+        "(default); firmware, the integer firmware behind a simulated bus (SIL); or one of the "
+        "float laws of docs/model.md, 'Controller family', through the same current generator",
     )
     add_model_arguments(parser)
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument(
         "--no-sensitivity", action="store_true", help="skip the sensitivity runs of the report"
+    )
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress bar (it is drawn only on a terminal anyway)"
     )
     parser.set_defaults(func=_do_sim)
 
@@ -123,6 +132,84 @@ def canonical_command(args) -> str:
     return " ".join(shlex.quote(w) for w in words)
 
 
+class _Dampers:
+    """One :class:`~plant.mr_damper.MRDamper` per damper design of the run's models."""
+
+    def __init__(self) -> None:
+        self._by_design: dict = {}
+
+    def of(self, model):
+        if model.damper not in self._by_design:
+            self._by_design[model.damper] = MRDamper.from_design(model.damper)
+        return self._by_design[model.damper]
+
+
+def _firmware_calibration(model) -> str:
+    """The committed firmware calibration of ``model``'s damper (refused for a custom damper)."""
+    from hil.sim.sil import SilError, calibration_for  # imported when used
+
+    try:
+        return calibration_for(model)
+    except SilError as exc:
+        raise CliError(f"--controller firmware: {exc}") from exc
+
+
+def _semi_controller(controller: str, damper, model):
+    """The semi-active controller of a run: the float reference on ``damper``'s map, or the
+    firmware built with the calibration of ``model``'s damper."""
+    if controller == "firmware":
+        from hil.sim.sil import FirmwareController  # imported when used
+
+        return FirmwareController(calibration=_firmware_calibration(model))
+    if controller in FAMILY:
+        return FAMILY[controller](damper.characteristic_curves())
+    return SkyhookReference(damper.characteristic_curves())
+
+
+def _steps(args, model) -> int:
+    """Progress steps of one scenario: runs, sensitivity variants, the figures."""
+    steps = 2 + (args.controller == "firmware") + 2 * (model.name != "paper") + (not args.no_figures)
+    if not args.no_sensitivity and args.controller not in FAMILY:
+        steps += len(VARIANTS)
+    return steps
+
+
+def _scenario(args, sc, model, dampers, out_dir: Path, command: str, bar) -> dict:
+    """Passive and semi-active runs of one scenario and everything beside them: its summary block."""
+    damper = dampers.of(model)
+    semi_ctrl = _semi_controller(args.controller, damper, model)
+    passive = run_mil(sc, PassiveController(), n_substeps=args.substeps, model=model)
+    semi = run_mil(sc, semi_ctrl, damper=damper, n_substeps=args.substeps, model=model)
+    bar.update(2)
+    block = report.scenario_summary(passive, semi, damper)
+    if args.controller == "firmware":
+        ref_ctrl = SkyhookReference(damper.characteristic_curves())
+        ref = run_mil(sc, ref_ctrl, damper=damper, n_substeps=args.substeps, model=model)
+        block["reference_comparison"] = report.reference_comparison(
+            block, report.scenario_summary(passive, ref)
+        )
+        bar.update()
+    if semi.model.name != "paper":  # the paper model beside it: its own damper and map, same road
+        paper = dampers.of(PAPER)
+        paper_ctrl = _semi_controller(args.controller, paper, PAPER)
+        paper_passive = run_mil(sc, PassiveController(), n_substeps=args.substeps, model=PAPER)
+        paper_semi = run_mil(sc, paper_ctrl, damper=paper, n_substeps=args.substeps, model=PAPER)
+        block["paper_model"] = report.scenario_summary(paper_passive, paper_semi)["improvement_pct"]
+        bar.update(2)
+    block["description"] = describe(sc)
+    block["source"] = sc.source
+    if args.controller in FAMILY:
+        block["sensitivity_skipped"] = (
+            f"they vary the paper's modified skyhook, not the `{args.controller}` law of this run"
+        )
+    elif not args.no_sensitivity:
+        block["sensitivity"] = sensitivity(sc, damper, model=model, progress=bar.update)
+    if not args.no_figures:
+        block["figures"] = report.write_figures(passive, semi, out_dir, command)
+        bar.update()
+    return block
+
+
 def _do_sim(args) -> int:
     if args.substeps < 1:
         raise CliError(f"--substeps: must be >= 1, got {args.substeps}")
@@ -130,49 +217,45 @@ def _do_sim(args) -> int:
     out_dir: Path = args.out
     out_dir.mkdir(parents=True, exist_ok=True)
     command = canonical_command(args)
-    damper = MRDamper.from_design()
-    summary = report.new_summary(command, args.controller, args.substeps, damper.coil_time_constant_s)
+    models = {sc.name: model_for(sc, args.model, args.supply_v) for sc in scenarios}
     if args.controller == "firmware":
-        from hil.sim.sil import FirmwareController  # imported when used
-
-        semi_ctrl = FirmwareController()
-    else:
-        semi_ctrl = SkyhookReference(damper.characteristic_curves())
-    for sc in scenarios:
-        t0 = time.perf_counter()
-        model = model_for(sc, args.model, args.supply_v)
-        passive = run_mil(sc, PassiveController(), n_substeps=args.substeps, model=model)
-        semi = run_mil(sc, semi_ctrl, damper=damper, n_substeps=args.substeps, model=model)
-        block = report.scenario_summary(passive, semi, damper)
-        if args.controller == "firmware":
-            ref = run_mil(
-                sc,
-                SkyhookReference(damper.characteristic_curves()),
-                damper=damper,
-                n_substeps=args.substeps,
-                model=model,
+        for model in models.values():
+            _firmware_calibration(model)  # a custom damper has none: refused before any run
+    dampers = _Dampers()
+    first = dampers.of(next(iter(models.values())))
+    summary = report.new_summary(command, args.controller, args.substeps, first.coil_time_constant_s)
+    total = sum(_steps(args, models[sc.name]) for sc in scenarios)
+    with Progress(total, "hil sim", quiet=args.quiet) as bar:
+        for sc in scenarios:
+            bar.set_description(f"hil sim {sc.name}")
+            t0 = time.perf_counter()
+            block = _scenario(args, sc, models[sc.name], dampers, out_dir, command, bar)
+            summary["scenarios"][sc.name] = block
+            imp = block["improvement_pct"]
+            bar.write(
+                f"{sc.name:>9}: heave {imp['heave']:+6.1f} %, jerk {imp['jerk']:+6.1f} %, "
+                f"accel {imp['body_accel']:+6.1f} %, max current "
+                f"{block['semi_active']['current_a']['max']:.3f} A  ({time.perf_counter() - t0:.1f} s)"
             )
-            block["reference_comparison"] = report.reference_comparison(
-                block, report.scenario_summary(passive, ref)
-            )
-        if semi.model.name != "paper":  # the paper model beside it, same controller and road
-            paper_passive = run_mil(sc, PassiveController(), n_substeps=args.substeps, model="paper")
-            paper_semi = run_mil(sc, semi_ctrl, damper=damper, n_substeps=args.substeps, model="paper")
-            block["paper_model"] = report.scenario_summary(paper_passive, paper_semi)["improvement_pct"]
-        block["description"] = describe(sc)
-        block["source"] = sc.source
-        if not args.no_sensitivity:
-            block["sensitivity"] = sensitivity(sc, damper, model=model)
-        if not args.no_figures:
-            block["figures"] = report.write_figures(passive, semi, out_dir, command)
-        summary["scenarios"][sc.name] = block
-        imp = block["improvement_pct"]
-        print(
-            f"{sc.name:>9}: heave {imp['heave']:+6.1f} %, jerk {imp['jerk']:+6.1f} %, "
-            f"accel {imp['body_accel']:+6.1f} %, max current "
-            f"{block['semi_active']['current_a']['max']:.3f} A  ({time.perf_counter() - t0:.1f} s)"
-        )
     report.write_summary(summary, out_dir / "summary.json")
     report.write_report(summary, out_dir / "report.md")
-    print(f"wrote {out_dir / 'summary.json'}, {out_dir / 'report.md'}")
+    for line in written_lines(out_dir, summary):
+        print(line)
     return 0
+
+
+def written_lines(out_dir: Path, summary: dict) -> list[str]:
+    """The closing lines: every file the run wrote, grouped, and how to read its percentages."""
+    figures = [f for block in summary["scenarios"].values() for f in block.get("figures", [])]
+    lines = [f"wrote {out_dir / 'summary.json'}, {out_dir / 'report.md'}"]
+    if figures:
+        lines.append(f"wrote {len(figures)} figures in {out_dir}: {', '.join(figures)}")
+    lines.append(IMPROVEMENT_NOTE)
+    return lines
+
+
+#: How every improvement percentage of the command line and the report reads.
+IMPROVEMENT_NOTE = (
+    "improvement % = 100 (passive RMS - semi-active RMS) / passive RMS: positive means the "
+    "semi-active car is better (smaller), negative worse"
+)

@@ -48,16 +48,14 @@ from firmware_py.messages import (
     SCENARIO_ROLL_BUMP,
 )
 from hil.bus.config import add_bus_arguments, bus_config, open_bus_from_args
-from hil.bus.lockstep import EPOCH_S, GroupTracker, check_epoch, is_marker
+from hil.bus.lockstep import EPOCH_S, MODES, MODES_HELP, GroupTracker, check_epoch, is_marker
 from hil.nodes.gcpause import no_gc_pauses
 from plant.can_io import PLANT_STATUS_PERIOD_TICKS, CommandRx, DamperDriver, SensorTx, StatusTx
-from plant.models import MODELS, get_model
-from plant.mr_damper import MRDamper
+from plant.models import MODELS, damper_for, get_model
 from plant.scenario import ScenarioError, load_scenario
 from plant.vehicle import CONTROL_PERIOD_S, N_OUTPUTS, OUTPUT_COLUMNS, Plant
 
 CONTEXT = "PLANT"
-MODES = ("lockstep", "realtime")
 DEFAULT_ANSWER_TIMEOUT_S = 5.0
 #: Realtime: the plant polls the bus without sleeping for this long before each deadline.
 #: A whole period by default: on a virtual machine a process that sleeps gives up its
@@ -144,8 +142,8 @@ class PlantNode:
         self.mode = mode
         self.answer_timeout_s = float(answer_timeout_s)
         self.epoch_s = check_epoch(epoch_s)
-        damper = MRDamper.from_design() if semi_active else None
         self.model = get_model(scenario.model if model is None else model)
+        damper = damper_for(self.model) if semi_active else None
         self.plant = Plant(scenario.road, damper=damper, model=self.model)
         _warm_up(scenario, damper, self.model)
         self.n_ticks = int(round(scenario.duration_s / CONTROL_PERIOD_S))
@@ -342,14 +340,22 @@ class PlantNode:
                 self._step(k)
             if progress and k % 500 == 0:
                 progress(k, self.n_ticks)
-        self._send_finished()
+        self._send_finished(t0)
 
-    def _send_finished(self) -> None:
-        """The FINISHED status that ends the ECU node; stamped after the last command."""
-        frame = self.status_tx.frame(
-            self.n_ticks, self.cmd_rx, state=PLANT_STATE_FINISHED, driver=self.driver
-        )
-        self._send(PLANT_STATUS_FRAME_ID, frame, (self.n_ticks + 1) * CONTROL_PERIOD_S)
+    def finished_tick(self) -> int:
+        """The tick of the FINISHED status: one ``PLANT_STATUS`` period after the last regular
+        one, so the status keeps its 10 ms period to the end (and comes after the last command)."""
+        return (self.n_ticks // PLANT_STATUS_PERIOD_TICKS + 1) * PLANT_STATUS_PERIOD_TICKS
+
+    def _send_finished(self, t0: float | None = None) -> None:
+        """The FINISHED status that ends the ECU node, at :meth:`finished_tick` (realtime: the
+        plant takes the frames that arrive until that deadline of its clock ``t0``)."""
+        k = self.finished_tick()
+        if t0 is not None:
+            self._receive_until(t0 + k * CONTROL_PERIOD_S)
+        driver = self.driver
+        frame = self.status_tx.frame(self.n_ticks, self.cmd_rx, state=PLANT_STATE_FINISHED, driver=driver)
+        self._send(PLANT_STATUS_FRAME_ID, frame, k * CONTROL_PERIOD_S)
 
     def _finish_stats(self) -> None:
         self.stats["driver"] = {
@@ -392,16 +398,28 @@ class PlantNode:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil-plant", description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="roll", help="roll, pitch, combined or a scenario TOML file")
-    parser.add_argument("--mode", choices=MODES, default="lockstep")
-    parser.add_argument("--damper", choices=("mr", "oe"), default="mr", help="MR (semi-active) or OE dampers")
-    parser.add_argument("--trace", type=Path, default=Path("truth.csv"), help="truth trace CSV (truth.csv)")
-    parser.add_argument("--stats", type=Path, default=None, help="run statistics JSON")
+    parser.add_argument(
+        "--scenario", default="roll", help="roll (default), pitch, combined or a scenario TOML file"
+    )
+    parser.add_argument("--mode", choices=MODES, default="lockstep", help=MODES_HELP)
+    parser.add_argument(
+        "--damper",
+        choices=("mr", "oe"),
+        default="mr",
+        help="MR (semi-active, default) or OE (passive) dampers",
+    )
+    parser.add_argument(
+        "--trace", type=Path, default=Path("truth.csv"), help="truth trace CSV (default: truth.csv)"
+    )
+    parser.add_argument(
+        "--stats", type=Path, default=None, help="write the run's statistics as JSON (default: none)"
+    )
     parser.add_argument(
         "--answer-timeout-s",
         type=float,
         default=DEFAULT_ANSWER_TIMEOUT_S,
-        help="lockstep: how long to wait for the ECU's answer to a tick",
+        help="lockstep: how long to wait for the ECU's answer to a tick "
+        f"(default: {DEFAULT_ANSWER_TIMEOUT_S:g} s)",
     )
     parser.add_argument(
         "--epoch",
@@ -423,7 +441,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="V",
         help="supply voltage of the model's coil driver (V; the model must have one)",
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress lines on stderr (default: progress)"
+    )
     add_bus_arguments(parser)
     return parser
 
