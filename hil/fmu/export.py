@@ -16,9 +16,7 @@ exports of one scenario and model from the same sources are byte-identical.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 import shutil
 import sys
 import tempfile
@@ -27,6 +25,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from hil.files import write_bytes_atomic
 from hil.fmu import slave as slave_module
 from hil.fmu.variables import FMU_FILE_NAME, variables
 from plant.scenario import BUILTIN_SCENARIOS, load_scenario
@@ -78,24 +77,6 @@ def normalise_zip(src: Path, dst: Path) -> None:
                 zout.writestr(info, zin.read(name), compresslevel=9)
 
 
-def _write_bytes_atomic(path: Path, data: bytes) -> None:
-    """Replace ``path`` by ``data`` in one rename (a reader sees the old file or the new one)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
 def export_fmu(out_dir: Path, *, model: str | None = None, scenario: str = "roll") -> Exported:
     """Export the plant on ``scenario`` with ``model`` (default: the scenario's) into ``out_dir``.
 
@@ -141,5 +122,5 @@ def export_fmu(out_dir: Path, *, model: str | None = None, scenario: str = "roll
         with zipfile.ZipFile(normalised) as z:
             description = z.read("modelDescription.xml")
     target = out_dir / FMU_FILE_NAME
-    _write_bytes_atomic(target, data)
+    write_bytes_atomic(target, data)
     return Exported(target, model_name, sc.name, len(variables(model_name, sc.name)), description)

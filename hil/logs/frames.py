@@ -92,8 +92,13 @@ def frame_to_message(frame: LogFrame, start_ns: int, channels: ChannelNumbers) -
             f"frame {frame.line} at {timestamp_text(frame.timestamp_ns)} s is before the file's start "
             f"{timestamp_text(start_ns)} s (frames of several channels out of time order)"
         )
+    return message_of(frame, (frame.timestamp_ns - start_ns) / NS_PER_S, channels(frame.channel))
+
+
+def message_of(frame: LogFrame, timestamp_s: float, channel=None) -> can.Message:
+    """``frame`` as a python-can message stamped ``timestamp_s``, on ``channel``: every flag kept."""
     return can.Message(
-        timestamp=(frame.timestamp_ns - start_ns) / NS_PER_S,
+        timestamp=timestamp_s,
         arbitration_id=frame.arbitration_id,
         is_extended_id=frame.is_extended,
         is_remote_frame=frame.is_remote,
@@ -102,7 +107,7 @@ def frame_to_message(frame: LogFrame, start_ns: int, channels: ChannelNumbers) -
         bitrate_switch=frame.brs,
         error_state_indicator=frame.esi,
         is_rx=frame.is_rx,
-        channel=channels(frame.channel),
+        channel=channel,
         dlc=frame.dlc,
         data=None if frame.is_remote else frame.data,
         check=False,

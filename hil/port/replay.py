@@ -90,6 +90,7 @@ from hil.bus.dbc import DBC_PATH
 from hil.logs.candump import NS_PER_S, LogFormatError, LogFrame
 from hil.logs.decode import ChannelFrames
 from hil.logs.formats import iter_frames
+from hil.logs.frames import message_of
 from hil.nodes.ecu_node import ANSWER_OFFSET_S, FIRMWARE_IDS, PERIOD_S
 
 LOCKSTEP = "lockstep"
@@ -899,19 +900,7 @@ def format_result(r: dict) -> str:
 
 def to_message(frame: LogFrame) -> can.Message:
     """A log frame as the ``can.Message`` to send (its timestamp the log's)."""
-    return can.Message(
-        timestamp=frame.timestamp_ns / NS_PER_S,
-        arbitration_id=frame.arbitration_id,
-        is_extended_id=frame.is_extended,
-        is_remote_frame=frame.is_remote,
-        is_error_frame=frame.is_error,
-        is_fd=frame.is_fd,
-        bitrate_switch=frame.brs,
-        error_state_indicator=frame.esi,
-        dlc=frame.dlc,
-        data=None if frame.is_remote else frame.data,
-        check=False,
-    )
+    return message_of(frame, frame.timestamp_ns / NS_PER_S)
 
 
 def _wait_until(deadline: float, clock, sleep) -> None:

@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from hil.sweep.table import write_bytes_atomic  # noqa: E402
+from hil.files import write_bytes_atomic  # noqa: E402
 
 COMFORT_COLUMN = "cg_wk_rms_mps2"
 HOLDING_COLUMN = "tyre_load_rms_over_static"

@@ -15,18 +15,15 @@ shortest text that reads back to the same float.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from hil.files import NEW_FILE_MODE, write_atomic
+from hil.files import write_atomic, write_bytes_atomic
 from hil.sweep.runner import RESULT_COLUMNS
 from hil.sweep.spec import INTEGER_AXES, TEXT_AXES, Case, Sweep
 
@@ -47,25 +44,6 @@ def column_kind(column: str) -> str:
     if column == "valid":
         return "bool"
     return "float"
-
-
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    """Replace ``path`` by ``data`` in one rename (as :func:`hil.files.write_atomic`, for bytes)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, NEW_FILE_MODE & ~umask)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
 
 
 class RunStore:
