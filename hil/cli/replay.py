@@ -154,7 +154,9 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--log-channel", help="channel of the log to replay when it holds several")
     parser.add_argument("--json", type=Path, metavar="OUT.json", help="also write the result as JSON")
     parser.add_argument("--bus", action="store_true", help="play the log onto a bus instead (canplayer)")
-    parser.add_argument("--loop", type=int, default=None, metavar="N", help="--bus: play the log N times")
+    parser.add_argument(
+        "--loop", type=int, default=None, metavar="N", help="--bus: play the log N times (default: once)"
+    )
     parser.add_argument(
         "--speed",
         type=float,

@@ -144,7 +144,7 @@ def add_subparser(subparsers) -> None:
         type=_channel,
         default=None,
         help="run on this shared udsbus channel (e.g. vcan0, so that can.logger can join) "
-        "instead of a private bus",
+        "instead of a private bus (default: a private udsbus channel of this run)",
     )
     parser.add_argument(
         "--epoch",

@@ -43,7 +43,10 @@ def add_subparser(subparsers) -> None:
     )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output directory ({DEFAULT_OUT})")
     parser.add_argument(
-        "--substeps", type=int, default=DEFAULT_SUBSTEPS, help="RK4 sub-steps per 1 ms period"
+        "--substeps",
+        type=int,
+        default=DEFAULT_SUBSTEPS,
+        help=f"RK4 sub-steps per 1 ms period (default: {DEFAULT_SUBSTEPS})"
     )
     parser.add_argument(
         "--controller",

@@ -154,7 +154,8 @@ def add_subparser(subparsers) -> None:
         default=None,
         metavar="ADDRESS",
         help="run on this Dask scheduler (tcp://host:8786) instead of local processes; "
-        "without it, dask's scheduler-address configuration is used when set",
+        "without it, dask's scheduler-address configuration is used when set (default: neither, "
+        "a local process pool)",
     )
     again = parser.add_mutually_exclusive_group()
     again.add_argument(
