@@ -113,3 +113,23 @@ def test_a_database_without_bit_rates_says_what_was_assumed(tmp_path, capsys):
     # a rate given by the caller is not assumed
     given = busload.bus_load(cantools.database.load_file(str(foreign)), nominal_bitrate=1_000_000)
     assert given.assumed == ["BaudrateCANFD"]
+
+
+def test_hil_inspect_says_the_bit_rates_it_assumed_for_a_foreign_database(tmp_path, capsys):
+    import json
+
+    from hil.cli.main import main
+
+    foreign = tmp_path / "foreign.dbc"
+    foreign.write_text(FOREIGN_DBC)
+    log = tmp_path / "x.log"
+    log.write_text(
+        "(1199145600.000000) can0 123#0100000000000000\n(1199145600.010000) can0 123#0200000000000000\n"
+    )
+    out_json = tmp_path / "r.json"
+    assert main(["inspect", str(log), "--dbc", str(foreign), "--json", str(out_json)]) == 0
+    assert "assumed 500 kbit/s nominal and 2 Mbit/s data phase" in capsys.readouterr().out
+    assert json.loads(out_json.read_text())["bitrates_assumed"] == ["Baudrate", "BaudrateCANFD"]
+    assert main(["inspect", str(log), "--json", str(out_json)]) == 0  # our database states both
+    assert "assumed" not in capsys.readouterr().out
+    assert json.loads(out_json.read_text())["bitrates_assumed"] == []

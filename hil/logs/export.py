@@ -30,7 +30,9 @@ def format_report(report: InspectReport) -> str:
         f"Log: {report.log} (channel {report.channel}, {report.frames} frames, "
         f"duration {report.duration_s:.6f} s)",
         f"Database: {report.dbc} ({report.nominal_bitrate / 1e3:g} kbit/s nominal, "
-        f"{report.data_bitrate / 1e6:g} Mbit/s data phase)",
+        f"{report.data_bitrate / 1e6:g} Mbit/s data phase"
+        + (f"; {report.bitrates_assumed_text}" if report.bitrates_assumed_text else "")
+        + ")",
         "",
         "| message | ID | frames | rate (Hz) | cycle (ms) | period mean (ms) | jitter std (ms) "
         "| period min (ms) | period max (ms) | CRC err | repeated | wrong seq | lost | wrong len "
@@ -137,6 +139,7 @@ def report_to_dict(report: InspectReport) -> dict:
         "channel": report.channel,
         "nominal_bitrate": report.nominal_bitrate,
         "data_bitrate": report.data_bitrate,
+        "bitrates_assumed": list(report.bitrates_assumed),
         "frames": report.frames,
         "first_timestamp_s": report.first_ns / NS_PER_S,
         "duration_s": report.duration_s,

@@ -229,6 +229,9 @@ class InspectReport:
     worst_window_load: float | None
     worst_window_start_s: float | None  # relative to the first frame
     messages: list[MessageStats]
+    #: The bit rates the database does not state, taken as the defaults (attribute names).
+    bitrates_assumed: tuple[str, ...] = ()
+    bitrates_assumed_text: str | None = None
 
     @property
     def duration_s(self) -> float:
@@ -388,6 +391,8 @@ def inspect_frames(
         worst_window_load=worst,
         worst_window_start_s=None if worst_start is None else (worst_start - first_ns) / NS_PER_S,
         messages=ordered,
+        bitrates_assumed=tuple(dbc_load.assumed),
+        bitrates_assumed_text=dbc_load.assumed_text,
     )
 
 
