@@ -46,7 +46,7 @@ def add_subparser(subparsers) -> None:
         "--substeps",
         type=int,
         default=DEFAULT_SUBSTEPS,
-        help=f"RK4 sub-steps per 1 ms period (default: {DEFAULT_SUBSTEPS})"
+        help=f"RK4 sub-steps per 1 ms period (default: {DEFAULT_SUBSTEPS})",
     )
     parser.add_argument(
         "--controller",
