@@ -10,11 +10,13 @@ Mitschke & Wallentowitz, "Dynamik der Kraftfahrzeuge", and Mucka, "Simulated roa
 according to ISO 8608 in vibration analysis", J. Test. Eval. 46(1), 2018): class A 16e-6 m^3,
 x4 per class, class H 262144e-6 m^3.
 
-A track is a sum of sinusoids at the frequencies ``k / PERIOD_M`` inside the band, each of
-amplitude ``sqrt(2 Gd(n_k) dn)`` and a uniform random phase from a seeded
+A track is a sum of sinusoids at the frequencies ``k / P`` inside the band, each of
+amplitude ``sqrt(2 integral of Gd over the bin)`` and a uniform random phase from a seeded
 ``numpy.random.Generator``, summed by one inverse FFT on a grid of ``SAMPLE_SPACING_M``.
-The grid is periodic with ``PERIOD_M`` (52.4 km), longer than the longest road a run can
-cover, so a seed gives the same heights at the same distance for every run length and speed.
+The grid is periodic with ``P`` = ``PERIOD_M`` (3.28 km) for every road that fits in it, so a
+seed gives the same heights at the same distance for every such run, whatever its length and
+speed; a longer road is drawn on the smallest power-of-two grid that covers it (up to 52.4 km,
+``PERIOD_M_MAX``), a realization of its own.
 
 Left and right: ``R(n) = gamma(n) L(n) + sqrt(1 - gamma(n)^2) I(n)``, ``I`` an independent
 track of the same PSD, so both tracks have the PSD ``Gd`` and the coherence
@@ -68,9 +70,15 @@ BAND_HIGH_MAX_CYCLES_PER_M = BAND_DEFAULT_CYCLES_PER_M[1]
 #: 98 % below 1.1 cycles/m), and 840 000 points over the longest road a run covers (42 km + margins),
 #: within plant.road.PROFILE_POINTS_MAX.
 SAMPLE_SPACING_M = 0.05
-#: Points of the periodic grid (2^20, one fast FFT): a period of 52.4 km at 5 cm.
-PERIOD_POINTS = 2**20
+#: Points of the shortest periodic grid (2^16: a period of 3.28 km at 5 cm, 36 times the longest
+#: wavelength of the default band). Every road that fits in it (a 5 s run at 72 km/h is 100 m,
+#: 164 s at 72 km/h fit) is drawn on this grid, so a seed gives the same heights at the same
+#: distance for all of them; a longer road takes the smallest power of two that covers it.
+PERIOD_POINTS = 2**16
 PERIOD_M = PERIOD_POINTS * SAMPLE_SPACING_M
+#: Points of the longest grid (2^20, 52.4 km): longer than the longest road a run can cover.
+PERIOD_POINTS_MAX = 2**20
+PERIOD_M_MAX = PERIOD_POINTS_MAX * SAMPLE_SPACING_M
 #: Track width (m) of the coherence model: the paper's car (plant.params.VehicleParams).
 TRACK_WIDTH_M = VehicleParams.track_m
 #: Coherence models between the left and the right track: ``isotropic`` (Dodds & Robson),
@@ -99,10 +107,31 @@ def coherence(n_cycles_per_m, model: str = "isotropic", track_width_m: float = T
     return np.where(x > 0.0, np.nan_to_num(gamma, nan=0.0), 1.0)
 
 
+def band_power(low_n, high_n, road_class: str) -> np.ndarray:
+    """``integral of Gd(n) dn`` from ``low_n`` to ``high_n`` (m^2), in closed form for the waviness."""
+    a = np.asarray(low_n, dtype=float) / N0_CYCLES_PER_M
+    b = np.asarray(high_n, dtype=float) / N0_CYCLES_PER_M
+    scale = CLASS_GD_N0_M3[road_class] * N0_CYCLES_PER_M
+    if WAVINESS == 1.0:
+        return scale * np.log(b / a)
+    return scale * (a ** (1.0 - WAVINESS) - b ** (1.0 - WAVINESS)) / (WAVINESS - 1.0)
+
+
+def period_points(length_m: float) -> int:
+    """Points of the periodic grid a road of ``length_m`` is drawn on: :data:`PERIOD_POINTS`, or the
+    smallest power of two above it that covers the road (at most :data:`PERIOD_POINTS_MAX`)."""
+    points = PERIOD_POINTS
+    while points * SAMPLE_SPACING_M <= length_m and points < PERIOD_POINTS_MAX:
+        points *= 2
+    if not length_m < points * SAMPLE_SPACING_M:
+        raise ValueError(f"iso8608: {length_m} m is longer than the longest period, {PERIOD_M_MAX} m")
+    return points
+
+
 @functools.lru_cache(maxsize=8)
-def _grid_coherence(model: str, track_width_m: float) -> np.ndarray:
-    """:func:`coherence` on the whole periodic grid's frequencies (the same for every road: once)."""
-    gamma = coherence(np.arange(PERIOD_POINTS // 2 + 1) * (1.0 / PERIOD_M), model, track_width_m)
+def _grid_coherence(model: str, track_width_m: float, points: int) -> np.ndarray:
+    """:func:`coherence` on the frequencies of a grid of ``points`` (the same for every road: once)."""
+    gamma = coherence(np.arange(points // 2 + 1) * (1.0 / (points * SAMPLE_SPACING_M)), model, track_width_m)
     gamma.flags.writeable = False
     return gamma
 
@@ -119,34 +148,44 @@ def iso8608_heights(
     band_cycles_per_m=BAND_DEFAULT_CYCLES_PER_M,
     coherence_model: str = "isotropic",
     track_width_m: float = TRACK_WIDTH_M,
+    points: int = PERIOD_POINTS,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Left and right heights (m) on the whole periodic grid ``k * SAMPLE_SPACING_M``, k < PERIOD_POINTS."""
+    """Left and right heights (m) on the periodic grid ``k * SAMPLE_SPACING_M``, ``k < points``.
+
+    Bin ``k`` (frequency ``k dn``, ``dn`` = 1 / period) carries the band's power over
+    ``[k dn - dn / 2, k dn + dn / 2]`` clipped to the band (:func:`band_power`), so the track's
+    variance is the PSD's integral over the band exactly, whatever the period.
+    """
     if road_class not in CLASS_GD_N0_M3:
         raise ValueError(f"class: {road_class!r} is not one of {ROAD_CLASSES}")
     low, high = band_cycles_per_m
     if not 0.0 < low < high:
         raise ValueError(f"band: need 0 < low < high, got {band_cycles_per_m!r}")
-    dn = 1.0 / PERIOD_M
-    n = np.arange(PERIOD_POINTS // 2 + 1) * dn
-    in_band = (n >= low) & (n <= high)
+    dn = 1.0 / (points * SAMPLE_SPACING_M)
+    n = np.arange(points // 2 + 1) * dn
+    lo_edge = np.maximum(n - 0.5 * dn, low)
+    hi_edge = np.minimum(n + 0.5 * dn, high)
+    in_band = hi_edge > lo_edge
     amplitude = np.zeros(n.size)
-    amplitude[in_band] = np.sqrt(2.0 * displacement_psd(n[in_band], road_class) * dn)
+    amplitude[in_band] = np.sqrt(2.0 * band_power(lo_edge[in_band], hi_edge[in_band], road_class))
     rng = np.random.default_rng(seed)
     left = _spectrum(rng, amplitude)
     other = _spectrum(rng, amplitude)
-    gamma = _grid_coherence(coherence_model, float(track_width_m))
+    gamma = _grid_coherence(coherence_model, float(track_width_m), points)
     right = gamma * left + np.sqrt(1.0 - gamma**2) * other
     # irfft(X)[k] = (1/N) sum X_m exp(2 pi i m k / N) over both halves: the factor N / 2 makes
     # each one-sided bin a cosine of amplitude |X_m| (no bin is at 0 or Nyquist: both are outside the band).
-    scale = PERIOD_POINTS / 2.0
-    return np.fft.irfft(left, PERIOD_POINTS) * scale, np.fft.irfft(right, PERIOD_POINTS) * scale
+    scale = points / 2.0
+    return np.fft.irfft(left, points) * scale, np.fft.irfft(right, points) * scale
 
 
 @functools.lru_cache(maxsize=4)
-def _heights(road_class: str, seed: int, band: tuple, coherence_model: str, track_width_m: float):
+def _heights(
+    road_class: str, seed: int, band: tuple, coherence_model: str, track_width_m: float, points: int
+):
     """:func:`iso8608_heights`, kept for the last few roads of a process (read-only): a sweep over
-    controllers and gains runs every road many times, and a road costs about 0.1 s to draw."""
-    left, right = iso8608_heights(road_class, seed, band, coherence_model, track_width_m)
+    controllers and gains runs every road many times."""
+    left, right = iso8608_heights(road_class, seed, band, coherence_model, track_width_m, points)
     left.flags.writeable = False
     right.flags.writeable = False
     return left, right
@@ -162,11 +201,12 @@ def iso8608_tracks(
     track_width_m: float = TRACK_WIDTH_M,
 ) -> tuple[Profile, Profile]:
     """Left and right :class:`~plant.road.Profile` from ``start_m`` to ``end_m`` (grid points covering it)."""
-    if not end_m - start_m < PERIOD_M:
-        raise ValueError(f"iso8608: {end_m - start_m} m is longer than the period of {PERIOD_M} m")
-    left, right = _heights(road_class, seed, tuple(band_cycles_per_m), coherence_model, float(track_width_m))
     first, last = np.floor(start_m / SAMPLE_SPACING_M), np.ceil(end_m / SAMPLE_SPACING_M)
+    points = period_points((last - first) * SAMPLE_SPACING_M)
+    left, right = _heights(
+        road_class, seed, tuple(band_cycles_per_m), coherence_model, float(track_width_m), points
+    )
     k = np.arange(first, last + 1).astype(np.int64)
     s = k * SAMPLE_SPACING_M
-    idx = np.mod(k, PERIOD_POINTS)
+    idx = np.mod(k, points)
     return Profile(s, left[idx]), Profile(s, right[idx])

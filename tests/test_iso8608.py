@@ -89,11 +89,23 @@ def test_psd_matches_iso8608_over_the_band(road_class, class_d):
 def test_variance_is_the_integral_of_the_psd():
     lo, hi = BAND_DEFAULT_CYCLES_PER_M
     expected = CLASS_GD_N0_M3["C"] * N0_CYCLES_PER_M**2 * (1 / lo - 1 / hi)
-    left, right = iso8608_heights("C", 7)
-    # a sum of sinusoids on the bins of the period: the discrete sum approximates the integral
-    assert np.var(left) == pytest.approx(expected, rel=0.01)
-    assert np.var(right) == pytest.approx(expected, rel=0.01)
-    assert abs(np.mean(left)) < 1e-12
+    for points in (iso8608.PERIOD_POINTS, 2 * iso8608.PERIOD_POINTS):
+        left, right = iso8608_heights("C", 7, points=points)
+        # a sum of sinusoids, each bin carrying the PSD's integral over it: over a whole period the
+        # left track's variance is that integral exactly (Parseval), whatever the period
+        assert np.var(left) == pytest.approx(expected, rel=1e-9)
+        assert abs(np.mean(left)) < 1e-12
+    # the right track mixes in an independent track by the coherence: its bins' powers are random
+    # with the left's as their mean, so its variance scatters from seed to seed (3.4 % standard
+    # deviation on the 3.28 km grid) about the integral
+    right_var = [np.var(iso8608_heights("C", seed)[1]) for seed in range(7, 27)]
+    assert np.mean(right_var) == pytest.approx(expected, rel=0.02)
+    assert max(abs(v / expected - 1.0) for v in right_var) < 0.15
+    # the band's power by the closed form, against a quadrature of Gd
+    grid = np.linspace(lo, hi, 2_000_001)
+    assert iso8608.band_power(lo, hi, "C") == pytest.approx(
+        np.trapezoid(displacement_psd(grid, "C"), grid), rel=1e-6
+    )
 
 
 def test_same_seed_same_road_other_seed_other_road():
@@ -103,11 +115,20 @@ def test_same_seed_same_road_other_seed_other_road():
     assert np.array_equal(a_right.height_m, b_right.height_m)
     c_left, _ = iso8608_tracks("C", 43, -10.0, 500.0)
     assert not np.allclose(a_left.height_m, c_left.height_m)
-    # the same seed gives the same heights at the same distance for any run length
-    long_left, _ = iso8608_tracks("C", 42, -10.0, 5000.0)
+    # the same seed gives the same heights at the same distance for any run that fits in the period
+    long_left, _ = iso8608_tracks("C", 42, -10.0, iso8608.PERIOD_M - 20.0)
     assert np.array_equal(long_left.height_m[: a_left.height_m.size], a_left.height_m)
     assert np.allclose(long_left.distance_m[: a_left.distance_m.size], a_left.distance_m)
     assert a_left.distance_m[1] - a_left.distance_m[0] == pytest.approx(SAMPLE_SPACING_M)
+    # a longer road is drawn on the smallest power-of-two grid covering it: a realization of its own
+    assert iso8608.period_points(iso8608.PERIOD_M - 1.0) == iso8608.PERIOD_POINTS
+    assert iso8608.period_points(iso8608.PERIOD_M + 1.0) == 2 * iso8608.PERIOD_POINTS
+    assert iso8608.period_points(40_000.0) == iso8608.PERIOD_POINTS_MAX
+    with pytest.raises(ValueError, match="longer than the longest period"):
+        iso8608.period_points(iso8608.PERIOD_M_MAX)
+    longer, _ = iso8608_tracks("C", 42, -10.0, 5000.0)
+    assert longer.height_m.size == (5010.0 / SAMPLE_SPACING_M) + 1
+    assert not np.allclose(longer.height_m[: a_left.height_m.size], a_left.height_m)
 
 
 def test_isotropic_coherence_model_values():

@@ -516,3 +516,23 @@ def test_the_examples_are_valid_sweeps(name, rows):
 
     sweep = load_sweep(EXAMPLES / name)
     assert len(sweep.cases) == rows and len({c.run_id for c in sweep.cases}) == rows
+
+
+def test_a_fast_sweep_runs_the_compiled_loop_and_writes_its_table(tmp_path, capsys):
+    """``n_substeps = "fast"``: the table carries the setting as text, and the metrics are within
+    0.1 % of the 8-sub-step rows (the compiled loop's tested bound on these bumps)."""
+    fast = _sweep(tmp_path, 'n_substeps = "fast"\n' + TINY, "fast.toml")
+    eight = _sweep(tmp_path, TINY, "eight.toml")
+    for path, out in ((fast, tmp_path / "f"), (eight, tmp_path / "e")):
+        status, _out, err = _hil_sweep(capsys, path, "--out", out, "--workers", 1, "--no-figures")
+        assert status == 0, err
+    rows_fast = pq.read_table(tmp_path / "f" / "sweep.parquet").to_pylist()
+    rows_eight = pq.read_table(tmp_path / "e" / "sweep.parquet").to_pylist()
+    assert len(rows_fast) == len(rows_eight) >= 2
+    assert {r["n_substeps"] for r in rows_fast} == {"fast"}
+    assert {r["n_substeps"] for r in rows_eight} == {"8"}
+    assert sum(r["valid"] for r in rows_fast) >= 2  # TINY's 1 g body is refused in both
+    for a, b in zip(rows_fast, rows_eight, strict=True):
+        assert a["valid"] == b["valid"] and a["status"] == b["status"]
+        if a["valid"]:
+            assert a["cg_wk_rms_mps2"] == pytest.approx(b["cg_wk_rms_mps2"], rel=1e-3)

@@ -30,8 +30,9 @@ from hil.sweep.spec import INTEGER_AXES, TEXT_AXES, Case, Sweep
 RUNS_DIR = "runs"
 CSV_NAME = "sweep.csv"
 PARQUET_NAME = "sweep.parquet"
-_TEXT_COLUMNS = {"run_id", *TEXT_AXES, "status", "reason"}
-_INTEGER_COLUMNS = {"index", "n_substeps", *INTEGER_AXES}
+#: ``n_substeps`` is text: a whole number of RK4 sub-steps or ``fast`` (the adaptive setting).
+_TEXT_COLUMNS = {"run_id", *TEXT_AXES, "status", "reason", "n_substeps"}
+_INTEGER_COLUMNS = {"index", *INTEGER_AXES}
 _ARROW_TYPES = {"text": pa.string(), "integer": pa.int64(), "float": pa.float64(), "bool": pa.bool_()}
 
 
@@ -119,8 +120,15 @@ def csv_text(columns, rows) -> str:
     return buf.getvalue()
 
 
+def _arrow_values(column: str, rows) -> list:
+    values = [row[column] for row in rows]
+    if column_kind(column) == "text":
+        return [None if v is None else str(v) for v in values]
+    return values
+
+
 def arrow_table(columns, rows) -> pa.Table:
-    arrays = {c: pa.array([row[c] for row in rows], type=_ARROW_TYPES[column_kind(c)]) for c in columns}
+    arrays = {c: pa.array(_arrow_values(c, rows), type=_ARROW_TYPES[column_kind(c)]) for c in columns}
     return pa.table(arrays)
 
 
