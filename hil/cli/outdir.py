@@ -30,6 +30,16 @@ MANIFEST_TOOL = "hil run"
 FOREIGN_SHOWN = 3
 
 
+def remove_entries(directory: Path, names) -> None:
+    """Delete ``names`` in ``directory``: files and links unlinked, directories with their contents."""
+    for name in names:
+        target = directory / name
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)
+        else:
+            target.unlink()
+
+
 class OutputDirError(CliError):
     """The output directory is in use, or holds files ``hil run`` did not write."""
 
@@ -108,12 +118,7 @@ class OutputDir:
                 f"{self.path} holds {len(foreign)} entries that {self.tool} did not write ({shown}); "
                 "give an empty or new --out directory"
             )
-        for name in entries:
-            target = self.path / name
-            if target.is_dir() and not target.is_symlink():
-                shutil.rmtree(target)
-            else:
-                target.unlink()
+        remove_entries(self.path, entries)
 
     # -- this run -----------------------------------------------------------------------------
 

@@ -13,13 +13,12 @@ import fnmatch
 import json
 import os
 import shlex
-import shutil
 import sys
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from hil.cli.outdir import OutputDir, OutputDirError
+from hil.cli.outdir import OutputDir, OutputDirError, remove_entries
 from hil.errors import CliError, RunFailed
 from hil.files import write_atomic
 
@@ -90,12 +89,7 @@ class SweepDir(OutputDir):
                 f"{self.definition_sha256[:12]}); give another --out, --reuse to keep the runs the two "
                 "share, or --restart to discard them"
             )
-        for name in entries:
-            target = self.path / name
-            if target.is_dir() and not target.is_symlink():
-                shutil.rmtree(target)
-            else:
-                target.unlink()
+        remove_entries(self.path, entries)
 
     def record(self, finished: bool) -> None:
         entries = sorted(OUTPUT_ENTRIES) if not finished else self._entries()
