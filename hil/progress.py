@@ -10,14 +10,28 @@ from __future__ import annotations
 import sys
 
 
-class Progress:
-    """``total`` steps of ``desc``; use as a context manager, ``update()`` after each step."""
+def will_draw(quiet: bool = False) -> bool:
+    """True when a :class:`Progress` would draw (stderr a terminal, not ``quiet``): to skip the
+    work of counting what a bar would show when none is drawn."""
+    return not quiet and sys.stderr.isatty()
 
-    def __init__(self, total: int, desc: str, *, quiet: bool = False, unit: str = "step") -> None:
+
+class Progress:
+    """``total`` steps of ``desc`` (None: unknown, a count and a rate without a bar); use as a
+    context manager, ``update()`` after each step."""
+
+    def __init__(self, total: int | None, desc: str, *, quiet: bool = False, unit: str = "step") -> None:
         from tqdm import tqdm  # imported when used: keeps ``hil --help`` fast
 
         self._tqdm = tqdm
-        enabled = not quiet and sys.stderr.isatty()
+        enabled = will_draw(quiet)
+        if total is None:
+            bar_format = "{desc}: {n_fmt} {unit}s [{elapsed} elapsed, {rate_fmt}]"
+        else:
+            bar_format = (
+                "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} {unit}s "
+                "[{elapsed} elapsed, {remaining} left]"
+            )
         self.bar = tqdm(
             total=total,
             desc=desc,
@@ -26,8 +40,7 @@ class Progress:
             disable=not enabled,
             leave=False,
             dynamic_ncols=True,
-            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} {unit}s "
-            "[{elapsed} elapsed, {remaining} left]",
+            bar_format=bar_format,
         )
 
     @property

@@ -24,10 +24,20 @@ def _do_convert(args: argparse.Namespace) -> int:
         raise CliError(f"no such log file: {args.log}")
     if not args.out.parent.is_dir():
         raise CliError(f"no such directory: {args.out.parent}")
+    from hil.progress import Progress, will_draw
+
+    bar = None
+    if will_draw(args.quiet):
+        bar = Progress(formats.frame_count_estimate(args.log, "candump"), "hil convert", unit="frame")
     try:
-        result = formats.convert(args.log, args.to, args.out, database=args.dbc)
+        result = formats.convert(
+            args.log, args.to, args.out, database=args.dbc, progress=None if bar is None else bar.update
+        )
     except LogFormatError as exc:
         raise CliError(str(exc)) from exc
+    finally:
+        if bar is not None:
+            bar.close()
     print(f"{args.out}: {result.frames} frames, {result.format}")
     for note in result.notes:
         print(f"hil convert: note: {note}", file=sys.stderr)
@@ -50,6 +60,11 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--out", required=True, type=Path, metavar="FILE", help="output file, with the format's extension"
     )
-    parser.add_argument("--dbc", type=Path, metavar="PATH", help="database to attach to an MF4 file")
+    parser.add_argument(
+        "--dbc", type=Path, metavar="PATH", help="database to attach to an MF4 file (default: none)"
+    )
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress bar (it is drawn only on a terminal anyway)"
+    )
     parser.set_defaults(func=_do_convert)
     return parser

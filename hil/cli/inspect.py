@@ -32,6 +32,17 @@ def _print_report(text: str) -> bool:
     return True
 
 
+def _with_progress(formats, args, desc: str):
+    """The log's frames, counted into a progress bar when one is drawn (a terminal, no --quiet)."""
+    from hil.progress import Progress, will_draw
+
+    frames = formats.iter_frames(args.log, default="candump")
+    if not will_draw(args.quiet):
+        return frames, None
+    bar = Progress(formats.frame_count_estimate(args.log, "candump"), desc, unit="frame")
+    return formats.counted(frames, bar.update), bar
+
+
 def _do_inspect(args: argparse.Namespace) -> int:
     import cantools  # imported when used: keeps ``hil --help`` fast
 
@@ -55,14 +66,19 @@ def _do_inspect(args: argparse.Namespace) -> int:
         # resolve the plot signals before the (possibly long) pass over the log
         series = decode.SignalSeries(decode.resolve_signal(db, name) for name in args.plot or ())
         # one streaming pass: statistics, and the samples of the plotted signals
-        report = insp.inspect_frames(
-            formats.iter_frames(args.log, default="candump"),
-            db,
-            log=args.log,
-            dbc=args.dbc,
-            channel=args.channel,
-            on_decoded=series.add if args.plot else None,
-        )
+        frames, bar = _with_progress(formats, args, "hil inspect")
+        try:
+            report = insp.inspect_frames(
+                frames,
+                db,
+                log=args.log,
+                dbc=args.dbc,
+                channel=args.channel,
+                on_decoded=series.add if args.plot else None,
+            )
+        finally:
+            if bar is not None:
+                bar.close()
     except (candump.LogFormatError, decode.SignalLookupError, BusLoadError) as exc:
         raise CliError(str(exc)) from exc
 
@@ -103,6 +119,9 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--dbc", type=Path, default=DBC_PATH, help=f"database file (default: {DBC_PATH})")
     parser.add_argument("--channel", help="channel to inspect when the log holds several (e.g. can0)")
     parser.add_argument("--json", type=Path, metavar="OUT.json", help="also write the statistics as JSON")
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress bar (it is drawn only on a terminal anyway)"
+    )
     parser.add_argument("--csv", type=Path, metavar="OUT.csv", help="write every decoded frame as a CSV row")
     parser.add_argument(
         "--plot",

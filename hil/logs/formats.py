@@ -120,6 +120,59 @@ def iter_frames(path, default: str | None = None) -> Iterator[LogFrame]:
     return format_of(path, default).iter_frames(path)
 
 
+#: Bytes read at a time when counting a text log's lines.
+COUNT_CHUNK_BYTES = 1 << 20
+
+
+def frame_count_estimate(path, default: str | None = None) -> int | None:
+    """About how many frames the log at ``path`` holds, for a progress bar's total; None if unknown.
+
+    candump and ASC: the number of lines (one per frame, and a few header lines in ASC), counted
+    in 1 MB chunks; BLF: the object count of its header; MF4: the records of its channel groups.
+    Never raises: a file it cannot read gives None, and the reader says why.
+    """
+    import contextlib
+
+    with contextlib.suppress(Exception):
+        name = format_of(path, default).name
+        if name in ("candump", "asc"):
+            lines = 0
+            with open(path, "rb") as f:
+                while chunk := f.read(COUNT_CHUNK_BYTES):
+                    lines += chunk.count(b"\n")
+            return lines
+        if name == "blf":
+            import can
+
+            reader = can.BLFReader(str(path))
+            try:
+                return int(reader.object_count)
+            finally:
+                reader.stop()
+        if name == "mf4":
+            from hil.logs.mf4 import _require_asammdf
+
+            mdf = _require_asammdf().MDF(str(path))
+            try:
+                return sum(int(g.channel_group.cycles_nr) for g in mdf.groups)
+            finally:
+                mdf.close()
+    return None
+
+
+def counted(frames: Iterable[LogFrame], update: Callable[[int], object], every: int = 1000):
+    """``frames``, calling ``update(n)`` after every ``every`` frames and at the end (a progress bar)."""
+    n = 0
+    for frame in frames:
+        yield frame
+        n += 1
+        if n == every:
+            update(n)
+            n = 0
+    if n:
+        update(n)
+
+
 def read_frames(path, default: str | None = None) -> list[LogFrame]:
     """All frames of a log of any format, as a list (:func:`iter_frames`)."""
     return list(iter_frames(path, default))
@@ -243,13 +296,16 @@ def write_atomic_with(path: Path, write: Callable[[Path], object]):
     return result
 
 
-def convert(log_path, fmt: str, out_path, *, database=None, default: str | None = None) -> Conversion:
+def convert(
+    log_path, fmt: str, out_path, *, database=None, default: str | None = None, progress=None
+) -> Conversion:
     """Convert the log at ``log_path`` (any format, :func:`format_of`) to ``fmt`` at ``out_path``.
 
     Streams input to output. ``out_path`` must not be the input, and its extension must
     be the format's; it is written whole or not at all. ``database`` (a DBC) is attached
     to an MF4 file. Returns a :class:`Conversion` whose notes say what the format does
-    not keep of this log (channel names, ASC's error frame details).
+    not keep of this log (channel names, ASC's error frame details). ``progress(n)``, if
+    given, is called as frames are read (:func:`counted`).
     """
     log_path, out_path = Path(log_path), Path(out_path)
     target = get_format(fmt)
@@ -262,7 +318,8 @@ def convert(log_path, fmt: str, out_path, *, database=None, default: str | None 
             f"{out_path}: a {target.name} file ends in {target.extension}, not {out_path.suffix or 'nothing'}"
         )
     source = format_of(log_path, default)
-    census = _Census(source.iter_frames(log_path))
+    frames = source.iter_frames(log_path)
+    census = _Census(frames if progress is None else counted(frames, progress))
     options = {"database": database} if database is not None and target.name == "mf4" else {}
     count = write_atomic_with(out_path, lambda tmp: target.write(census, tmp, **options))
     return Conversion(out_path, target.name, count, census.notes(target))
