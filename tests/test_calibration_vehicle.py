@@ -99,3 +99,7 @@ def test_the_verdict_refuses_an_ecu_calibrated_for_another_damper():
     assert f"ran calibration 'paper' (tables {paper.digest})" in reason and "vehicle design" in reason
     assert calibration_reasons(wrong, PAPER) == []
     assert calibration_reasons([{"task_runs": 5}], VEHICLE) == []  # an ECU that reports no digest
+    # the plant node's own damper against the run's model
+    assert calibration_reasons(own, VEHICLE, plant_damper="vehicle") == []
+    (reason,) = calibration_reasons(own, VEHICLE, plant_damper="paper")
+    assert "the plant node simulated the paper damper" in reason

@@ -78,7 +78,7 @@ def test_hil_run_passes_the_model_to_the_plant_node(bus_dir, tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     stats = json.loads((out / "short" / "plant_stats.json").read_text())
-    assert stats["model"] == "vehicle"
+    assert stats["model"] == "vehicle" and stats["damper"] == "vehicle"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scenarios"]["short"]["model"] == "vehicle"
     assert "--model vehicle" in summary["config"]["command"]

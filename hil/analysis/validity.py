@@ -159,19 +159,26 @@ def node_reasons(plant: dict, ecu_runs: list[dict], ecu_states: list[int], *, fa
     return reasons
 
 
-def calibration_reasons(ecu_runs: list[dict], model) -> list[str]:
-    """The ECU must run the calibration of the plant's damper: its tables' digest against the
-    committed calibration of ``model``'s damper (:func:`hil.twin.calibration.calibration_for_model`).
+def calibration_reasons(ecu_runs: list[dict], model, plant_damper: str | None = None) -> list[str]:
+    """The plant node must simulate ``model``'s damper (``plant_damper``: the design it reports,
+    None when it reports none), and the ECU run the calibration of that damper: its tables' digest
+    against the committed calibration of ``model``'s damper
+    (:func:`hil.twin.calibration.calibration_for_model`).
 
     An ECU that reports no digest (one not started by ``hil run``) is not checked here.
     """
     from hil.twin.calibration import CalibrationError, calibration_for_model, load_calibration
 
+    reasons = []
+    if plant_damper is not None and plant_damper != model.damper_name:
+        reasons.append(
+            f"the plant node simulated the {plant_damper} damper, but the run's {model.name} model has "
+            f"the {model.damper_name} design"
+        )
     try:
         expected = load_calibration(calibration_for_model(model))
     except CalibrationError as exc:
-        return [f"the ECU's calibration cannot be checked: {exc}"]
-    reasons = []
+        return [*reasons, f"the ECU's calibration cannot be checked: {exc}"]
     for ecu in ecu_runs:
         digest = ecu.get("calibration_digest")
         if digest is not None and digest != expected.digest:

@@ -417,8 +417,8 @@ def scenario_validity(
             log_report, faults=faults, sensors_sent=sensors_sent, commands_sent=commands_sent
         )
     reasons += validity.node_reasons(plant, ecu_runs, validity.ecu_states(paths["ecu_events"]), faults=faults)
-    checked.append("the ECU's calibration against the plant's damper")
-    reasons += validity.calibration_reasons(ecu_runs, semi.model)
+    checked.append("the plant's damper and the ECU's calibration against the run's model")
+    reasons += validity.calibration_reasons(ecu_runs, semi.model, plant.get("damper"))
     checked.append("finite states")
     reasons += validity.non_finite_reasons(semi.trace, "plant")
     reasons += validity.non_finite_reasons(passive.trace, "passive car's")

@@ -51,7 +51,7 @@ from hil.bus.config import add_bus_arguments, bus_config, open_bus_from_args
 from hil.bus.lockstep import EPOCH_S, MODES, MODES_HELP, GroupTracker, check_epoch, is_marker
 from hil.nodes.gcpause import no_gc_pauses
 from plant.can_io import PLANT_STATUS_PERIOD_TICKS, CommandRx, DamperDriver, SensorTx, StatusTx
-from plant.models import MODELS, damper_for, get_model
+from plant.models import MODELS, damper_for, design_name, get_model
 from plant.scenario import ScenarioError, load_scenario
 from plant.vehicle import CONTROL_PERIOD_S, N_OUTPUTS, OUTPUT_COLUMNS, Plant
 
@@ -160,6 +160,7 @@ class PlantNode:
             "mode": mode,
             "scenario": scenario.name,
             "model": self.model.name,
+            "damper": None if damper is None else design_name(damper.design),  # None: the OE car
             "ticks_planned": self.n_ticks,
             "ticks_done": 0,
             "complete": False,
