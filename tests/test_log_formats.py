@@ -10,10 +10,13 @@ format's timestamp precision.
 
 from __future__ import annotations
 
+import itertools
 import json
+import struct
 import subprocess
 import sys
 import time
+import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -363,7 +366,106 @@ def test_truncated_blf_is_one_line_error(directions_log, tmp_path, capsys):
     assert not (tmp_path / "a.asc").exists()
     head = tmp_path / "head.blf"
     head.write_bytes(blf.read_bytes()[:40])
-    assert "not a BLF file" in _one_line_error(capsys, ["inspect", str(head)])
+    assert "truncated BLF: 40 bytes" in _one_line_error(capsys, ["inspect", str(head)])
+
+
+BLF_HEADER_SIZE = 144
+OBJ_SIZE_OFFSET = 8  # in an object's base header: "LOBJ", header size, version, object size, type
+
+
+@pytest.fixture()
+def small_containers(monkeypatch):
+    """python-can's BLF writer makes containers of 1 kB of frames: a small log spans several."""
+    monkeypatch.setattr(can.BLFWriter, "max_container_size", 1024)
+
+
+def _blf(src: Path, tmp_path: Path) -> bytes:
+    blf = _convert(src, Case("blf", 1, True), tmp_path)
+    data = blf.read_bytes()
+    assert data.count(b"LOBJ") > 2  # several containers
+    return data
+
+
+def _with_object_size(data: bytes, offset: int, size: int) -> bytes:
+    out = bytearray(data)
+    assert out[offset : offset + 4] == b"LOBJ"
+    out[offset + OBJ_SIZE_OFFSET : offset + OBJ_SIZE_OFFSET + 4] = struct.pack("<L", size)
+    return bytes(out)
+
+
+def _with_first_frame_size(data: bytes, size: int) -> bytes:
+    """The BLF ``data`` with the first frame of its first container claiming ``size`` bytes."""
+    base, container = 16, 16
+    (obj_size,) = struct.unpack_from("<L", data, BLF_HEADER_SIZE + OBJ_SIZE_OFFSET)
+    method, stated = struct.unpack_from("<H6xL4x", data, BLF_HEADER_SIZE + base)
+    assert method == 2  # zlib
+    frames = _with_object_size(
+        zlib.decompress(data[BLF_HEADER_SIZE + base + container : BLF_HEADER_SIZE + obj_size]), 0, size
+    )
+    packed = zlib.compress(frames)
+    new_size = base + container + len(packed)
+    obj = (
+        struct.pack("<4sHHLL", b"LOBJ", base, 1, new_size, 10)
+        + struct.pack("<H6xL4x", method, stated)
+        + packed
+        + bytes(new_size % 4)
+    )
+    out = bytearray(data[:BLF_HEADER_SIZE] + obj + data[BLF_HEADER_SIZE + obj_size + obj_size % 4 :])
+    out[16:24] = struct.pack("<Q", len(out))  # the header's file size
+    return bytes(out)
+
+
+@pytest.mark.parametrize(
+    ("damage", "reason"),
+    [
+        # python-can's reader took the first container's frames and called the file whole
+        (
+            lambda d: _with_object_size(d, BLF_HEADER_SIZE, 0xFFFFFFF0),
+            "offset 144: it claims 4294967280 bytes, past the end",
+        ),
+        (lambda d: _with_object_size(d, BLF_HEADER_SIZE, 0), "offset 144: it claims 0 bytes, less than"),
+        (lambda d: d[:4] + struct.pack("<L", 100) + d[8:], "a header of 100 bytes"),
+        (lambda d: d[:100], "truncated BLF: 100 bytes, shorter than the 144-byte file header"),
+        (lambda d: d + bytes(40), "unread bytes from offset"),
+        (lambda d: d[:16] + struct.pack("<Q", len(d) + 10) + d[24:] + bytes(10), "10 stray bytes at offset"),
+        (
+            lambda d: d[:32] + struct.pack("<L", struct.unpack_from("<L", d, 32)[0] + 1) + d[36:],
+            "header gives",
+        ),
+    ],
+    ids=["size-past-end", "size-0", "header-100", "file-100", "bytes-after", "stray-bytes", "object-count"],
+)
+def test_damaged_blf_is_one_line_error_naming_the_offset(
+    small_containers, directions_log, tmp_path, capsys, damage, reason
+):
+    bad = tmp_path / "bad.blf"
+    bad.write_bytes(damage(_blf(directions_log, tmp_path)))
+    assert reason in _one_line_error(capsys, ["inspect", str(bad)])
+    out = tmp_path / "out.asc"
+    assert reason in _one_line_error(capsys, ["convert", str(bad), "--to", "asc", "--out", str(out)])
+    assert not out.exists()
+
+
+def test_blf_frame_of_size_0_is_an_error_not_the_same_frame_forever(
+    small_containers, directions_log, tmp_path
+):
+    bad = tmp_path / "bad.blf"
+    bad.write_bytes(_with_first_frame_size(_blf(directions_log, tmp_path), 0))
+    n = len(read_candump_log(directions_log))
+    with pytest.raises(
+        LogFormatError,
+        match="container at offset 144, byte 0 of its data: an object of type .* claims 0 bytes",
+    ):
+        list(itertools.islice(formats.iter_frames(bad), n + 1))  # python-can's reader never ended
+
+
+def test_replay_of_a_damaged_blf_fails(small_containers, run_log, tmp_path, capsys):
+    data = _blf(run_log, tmp_path)
+    bad = tmp_path / "bad.blf"
+    bad.write_bytes(_with_object_size(data, BLF_HEADER_SIZE, 0xFFFFFFF0))
+    assert cli.main(["replay", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "past the end of the file" in err, err
 
 
 def test_garbage_mf4_and_asc_are_one_line_errors(tmp_path, capsys):

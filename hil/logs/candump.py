@@ -43,6 +43,7 @@ from functools import partial
 import can
 
 from hil.bus.load import CLASSIC_MAX_DLC_BYTES, FD_DATA_LENGTHS
+from hil.errors import DamagedFileError
 
 CAN_ERR_FLAG = 0x20000000  # SocketCAN: error frame (<linux/can.h>)
 CAN_EFF_MASK = 0x1FFFFFFF  # 29-bit identifier
@@ -76,8 +77,14 @@ _CLASSIC_DATA_RE = re.compile(r"(?P<data>(?:[0-9A-Fa-f]{2})*)(?:_(?P<raw_dlc>[0-
 _REMOTE_RE = re.compile(r"[Rr](?P<dlc>[0-8])?(?P<raw_dlc>[9A-Fa-f])?")
 
 
-class LogFormatError(ValueError):
-    """A log line that is not a ``candump -L`` frame, or a log without frames."""
+class LogFormatError(DamagedFileError):
+    """A log that cannot be read: a line that is not a ``candump -L`` frame, a damaged file of
+    any format (:mod:`hil.logs.formats`), a log without frames.
+
+    A :class:`hil.errors.DamagedFileError`, so a command that lets it through prints its one
+    line and exits with status 2 (it is not a ``ValueError``: the command line's error
+    boundary shows a ``ValueError`` as the bug it is, with its traceback).
+    """
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ name          extension  module (writer, reader)
 file's extension into :class:`hil.logs.candump.LogFrame` objects; :func:`convert` turns
 a log of any format into any other, written whole (a temporary file, then a rename);
 :func:`write_formats` writes a run's candump log in several formats beside it. Bad
-input raises :class:`hil.logs.candump.LogFormatError` (a ``ValueError``) with a
-one-line message; an unknown extension :class:`UnknownLogFormatError`, a subclass.
+input raises :class:`hil.logs.candump.LogFormatError` (a :class:`hil.errors.DamagedFileError`)
+with a one-line message; an unknown extension :class:`UnknownLogFormatError`, a subclass.
 Each module's docstring says what its format keeps; ``docs/inspect.md`` has the table.
 The format modules are imported only when used (python-can imports asammdf anyway).
 """
