@@ -424,6 +424,49 @@ def test_bad_log_gives_one_line_with_file_and_line(capsys, tmp_path, content, wh
     assert reason in line
 
 
+@pytest.mark.parametrize(
+    ("edit", "reason"),
+    [
+        (lambda t: t.replace('BA_ "Baudrate" 500000;', 'BA_ "Baudrate" 0;'), "Baudrate 0 is not a bit rate"),
+        (lambda t: t.replace('BA_ "BaudrateCANFD" 2000000;', 'BA_ "BaudrateCANFD" -5;'), "BaudrateCANFD -5"),
+    ],
+    ids=["baudrate-0", "baudrate-canfd-negative"],
+)
+def test_database_bit_rate_that_is_none_is_one_line_error(capsys, tmp_path, edit, reason):
+    text = DBC_PATH.read_text(encoding="cp1252")
+    dbc = tmp_path / "bad.dbc"
+    dbc.write_text(edit(text), encoding="cp1252")
+    assert dbc.read_text(encoding="cp1252") != text
+    line = _one_line_error(capsys, [str(CANDUMP_FD_MIXED), "--dbc", str(dbc)])
+    assert f"{dbc}: {reason}" in line
+
+
+@pytest.mark.parametrize("kind", ["log", "binary", "empty", "log-named-dbc"])
+def test_dbc_that_is_not_a_dbc_is_one_line_error(capsys, tmp_path, kind):
+    content = {
+        "log": CANDUMP_FD_MIXED.read_bytes(),
+        "binary": b"LOGG" + bytes(range(256)) * 4,
+        "empty": b"",
+        "log-named-dbc": CANDUMP_FD_MIXED.read_bytes(),
+    }[kind]
+    dbc = tmp_path / ("not.dbc" if kind != "log" else "not.log")
+    dbc.write_bytes(content)
+    line = _one_line_error(capsys, [str(CANDUMP_FD_MIXED), "--dbc", str(dbc)])
+    assert f"{dbc}: not a DBC database" in line and line.isprintable()
+
+
+def test_convert_refuses_a_dbc_that_is_not_one(capsys, tmp_path):
+    dbc = tmp_path / "not.log"
+    dbc.write_bytes(CANDUMP_FD_MIXED.read_bytes())
+    out = tmp_path / "out.mf4"
+    assert (
+        cli.main(["convert", str(CANDUMP_FD_MIXED), "--to", "mf4", "--out", str(out), "--dbc", str(dbc)]) == 2
+    )
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{dbc}: not a DBC database" in err, err
+    assert not out.exists()
+
+
 def test_empty_log(capsys, tmp_path):
     path = tmp_path / "empty.log"
     path.write_text("\n\n")

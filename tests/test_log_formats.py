@@ -468,6 +468,30 @@ def test_replay_of_a_damaged_blf_fails(small_containers, run_log, tmp_path, caps
     assert err.count("\n") == 1 and "past the end of the file" in err, err
 
 
+MDF_DZ_DATA = 48  # a DZ block: its 24-byte header, 24 bytes of fields, then the zlib data
+
+
+def test_mf4_whose_compressed_data_is_damaged_is_one_line_error(directions_log, tmp_path):
+    mf4 = bytearray(_convert(directions_log, Case("mf4", 1, True), tmp_path).read_bytes())
+    dz = mf4.find(b"##DZ")
+    assert dz > 0  # python-can's writer compresses the records
+    mf4[dz + MDF_DZ_DATA + 20] ^= 0xFF
+    bad = tmp_path / "bad.mf4"
+    bad.write_bytes(mf4)
+    with pytest.raises(LogFormatError, match="damaged MF4: the records of group"):
+        formats.read_frames(bad)
+    # asammdf logs a traceback of the data it cannot decompress: not on hil's stderr
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil", "inspect", str(bad), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and proc.stdout == "", proc.stdout
+    assert proc.stderr.startswith("hil inspect: error: ") and proc.stderr.count("\n") == 1, proc.stderr
+    assert "damaged MF4" in proc.stderr and "Traceback" not in proc.stderr
+
+
 def test_garbage_mf4_and_asc_are_one_line_errors(tmp_path, capsys):
     garbage = bytes(range(256)) * 8
     mf4 = tmp_path / "garbage.mf4"

@@ -34,7 +34,11 @@ database needs with every frame at its worst-case length.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from pathlib import Path
+
+from hil.errors import DamagedFileError
 
 NOMINAL_BITRATE_DEFAULT = 500_000
 DATA_BITRATE_DEFAULT = 2_000_000
@@ -65,6 +69,60 @@ BITS_PER_BYTE = 8
 
 class BusLoadError(ValueError):
     """A frame or database that the bus-load model cannot describe."""
+
+
+class DatabaseError(DamagedFileError):
+    """A CAN database that is not a DBC file cantools reads, or that states a bus that cannot be
+    (a bit rate that is not a positive integer): one line naming the file, exit status 2."""
+
+
+#: Characters of a cantools parse error kept in the one-line message (it quotes the bad line).
+DATABASE_ERROR_CHARS = 200
+
+
+def _one_line(text: str) -> str:
+    line = next((ln for ln in str(text).splitlines() if ln.strip()), "")
+    line = "".join(c if c.isprintable() else "?" for c in line)
+    return line if len(line) <= DATABASE_ERROR_CHARS else line[:DATABASE_ERROR_CHARS] + "..."
+
+
+def load_database(path, *, strict: bool = True):
+    """The cantools database of the DBC file at ``path``, its bit rates checked (:func:`bus_load`).
+
+    The file is read as a DBC whatever its extension (cantools would refuse a ``.log`` as
+    "expected database format ..."); a file that is not one, a binary file, a database
+    cantools refuses (``strict``: overlapping signals, ...) and a ``Baudrate`` or
+    ``BaudrateCANFD`` that is not a positive integer raise :class:`DatabaseError`.
+    """
+    import cantools
+
+    path = Path(path)
+    if not path.is_file():
+        raise DatabaseError(f"no such database file: {path}")
+    try:
+        db = cantools.database.load_file(str(path), database_format="dbc", strict=strict)
+    except UnicodeDecodeError as exc:
+        raise DatabaseError(f"{path}: not a DBC database (a binary file: {exc.reason})") from None
+    except (cantools.errors.Error, ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
+        raise DatabaseError(f"{path}: not a DBC database cantools reads ({_one_line(exc)})") from None
+    for name, default in (("Baudrate", NOMINAL_BITRATE_DEFAULT), ("BaudrateCANFD", DATA_BITRATE_DEFAULT)):
+        _database_bitrate(db, name, default, path)
+    return db
+
+
+def _database_bitrate(db, name: str, default: int, where="the database") -> int:
+    """The bit rate the database's attribute ``name`` states, or ``default``; :class:`DatabaseError`
+    if it states one that is not a positive integer (a bit rate of 0 would divide by zero)."""
+    value = _db_attribute(db, name, default)
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not (math.isfinite(number) and number.is_integer() and number > 0):
+        raise DatabaseError(
+            f"{where}: {name} {value!r} is not a bit rate (a whole, positive number of bit/s)"
+        )
+    return int(number)
 
 
 def _worst_case_stuff_bits(stuffed_bits: int) -> int:
@@ -190,17 +248,21 @@ def bus_load(db, *, nominal_bitrate: int | None = None, data_bitrate: int | None
 
     Bit rates come from the DBC attributes ``Baudrate`` and ``BaudrateCANFD`` unless
     given; the BRS flag from the message attribute ``CANFD_BRS`` (default: on for FD
-    frames). Messages without a cycle time are listed in ``skipped``.
+    frames). Messages without a cycle time are listed in ``skipped``. A database bit rate
+    that is not a positive integer raises :class:`DatabaseError`, a given one
+    :class:`BusLoadError`.
     """
     assumed = []
     if nominal_bitrate is None:
-        nominal_bitrate = int(_db_attribute(db, "Baudrate", NOMINAL_BITRATE_DEFAULT))
+        nominal_bitrate = _database_bitrate(db, "Baudrate", NOMINAL_BITRATE_DEFAULT)
         if _db_attribute(db, "Baudrate", None) is None:
             assumed.append("Baudrate")
     if data_bitrate is None:
-        data_bitrate = int(_db_attribute(db, "BaudrateCANFD", DATA_BITRATE_DEFAULT))
+        data_bitrate = _database_bitrate(db, "BaudrateCANFD", DATA_BITRATE_DEFAULT)
         if _db_attribute(db, "BaudrateCANFD", None) is None:
             assumed.append("BaudrateCANFD")
+    if not nominal_bitrate > 0 or not data_bitrate > 0:
+        raise BusLoadError(f"bit rates must be positive: {nominal_bitrate} and {data_bitrate} bit/s")
     bus_is_fd = str(_db_attribute(db, "BusType", "CAN FD")) == "CAN FD" or any(m.is_fd for m in db.messages)
     rows = []
     skipped = []

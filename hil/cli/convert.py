@@ -18,8 +18,9 @@ def _do_convert(args: argparse.Namespace) -> int:
     if args.dbc is not None:
         if args.to != "mf4":
             raise CliError("--dbc attaches a database to an MF4 file; it needs --to mf4")
-        if not args.dbc.is_file():
-            raise CliError(f"no such database file: {args.dbc}")
+        from hil.bus.load import load_database
+
+        load_database(args.dbc)  # a file that is not a DBC is refused before anything is written
     if not args.log.is_file():
         raise CliError(f"no such log file: {args.log}")
     if not args.out.parent.is_dir():

@@ -44,9 +44,7 @@ def _with_progress(formats, args, desc: str):
 
 
 def _do_inspect(args: argparse.Namespace) -> int:
-    import cantools  # imported when used: keeps ``hil --help`` fast
-
-    from hil.bus.load import BusLoadError
+    from hil.bus.load import BusLoadError, load_database  # imported when used: keeps ``hil --help`` fast
     from hil.logs import candump, decode, export, formats, plot
     from hil.logs import inspect as insp
 
@@ -58,10 +56,7 @@ def _do_inspect(args: argparse.Namespace) -> int:
         raise CliError(f"no such database file: {args.dbc}")
     if not Path(args.log).is_file():
         raise CliError(f"no such log file: {args.log}")
-    try:
-        db = cantools.database.load_file(str(args.dbc), strict=True)
-    except cantools.database.UnsupportedDatabaseFormatError as exc:
-        raise CliError(f"{args.dbc}: {exc}") from exc
+    db = load_database(args.dbc)  # a DatabaseError is its one line
     try:
         # resolve the plot signals before the (possibly long) pass over the log
         series = decode.SignalSeries(decode.resolve_signal(db, name) for name in args.plot or ())

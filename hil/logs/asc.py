@@ -30,7 +30,15 @@ from datetime import datetime
 from itertools import chain
 
 from hil.logs.candump import NS_PER_S, LogFormatError, LogFrame
-from hil.logs.frames import NS_PER_US, US_PER_S, ChannelNumbers, checked, frame_to_message, message_to_frame
+from hil.logs.frames import (
+    NS_PER_US,
+    US_PER_S,
+    ChannelNumbers,
+    LoggedRecords,
+    checked,
+    frame_to_message,
+    message_to_frame,
+)
 
 EXTENSION = ".asc"
 NS_PER_MS = 1_000_000
@@ -91,15 +99,20 @@ def _iter_messages(path) -> Iterator[LogFrame]:
     with reader:
         index = 0
         messages = iter(reader)
+        logged = LoggedRecords("can.io.asc")
         while True:
             try:
-                msg = next(messages, None)
+                with logged:
+                    msg = next(messages, None)
             except UnicodeDecodeError as exc:
                 raise LogFormatError(f"{path}: not an ASC text file ({exc.reason})") from None
             except _PARSE_ERRORS as exc:
                 raise LogFormatError(
                     f"{path}: an ASC frame line it cannot read, after frame {index}: {exc}"
                 ) from None
+            if logged.records:  # python-can read the line, and logged what is wrong with it
+                what = logged.records[0].getMessage()
+                raise LogFormatError(f"{path}: an ASC frame line it cannot read, after frame {index}: {what}")
             if msg is None:
                 return
             if index == 0 and (reader.timestamps_format or "absolute") != "absolute":

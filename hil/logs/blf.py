@@ -27,7 +27,14 @@ from collections.abc import Iterable, Iterator
 from itertools import chain
 
 from hil.logs.candump import NS_PER_S, LogFormatError, LogFrame
-from hil.logs.frames import ChannelNumbers, LogWriteError, checked, frame_to_message, message_to_frame
+from hil.logs.frames import (
+    ChannelNumbers,
+    LoggedRecords,
+    LogWriteError,
+    checked,
+    frame_to_message,
+    message_to_frame,
+)
 
 EXTENSION = ".blf"
 NS_PER_MS = 1_000_000
@@ -288,7 +295,9 @@ def _iter_messages(path) -> Iterator[LogFrame]:
             containers += 1
             whole, frames = objects.feed(data, offset)
             read = 0
-            for msg in blf.reader_class._parse_data(reader, whole):
+            with LoggedRecords("can.io.blf"):  # versions of objects other than frames: skipped
+                messages = list(blf.reader_class._parse_data(reader, whole))
+            for msg in messages:
                 read += 1
                 index += 1
                 yield message_to_frame(msg, index, start_ns + round(msg.timestamp * NS_PER_S), path)

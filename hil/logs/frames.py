@@ -21,12 +21,13 @@ A name becomes the number at its end (:func:`channel_number`, python-can's
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable, Iterator
 
 import can
 from can.util import channel2int
 
-from hil.bus.load import CLASSIC_MAX_DLC_BYTES
+from hil.bus.load import CLASSIC_MAX_DLC_BYTES, FD_DATA_LENGTHS
 from hil.logs.candump import NS_PER_S, LogFormatError, LogFrame
 
 NS_PER_US = 1_000
@@ -131,6 +132,8 @@ def message_to_frame(msg: can.Message, index: int, timestamp_ns: int, path="<log
             raise LogFormatError(
                 f"{path}: frame {index} has {len(data)} data bytes for a length of {msg.dlc} (cut off?)"
             )
+    if msg.is_fd and not msg.is_remote_frame and len(data) not in FD_DATA_LENGTHS:
+        raise LogFormatError(f"{path}: frame {index} has {len(data)} data bytes, not a CAN FD data length")
     return LogFrame(
         line=index,
         timestamp_ns=timestamp_ns,
@@ -147,6 +150,31 @@ def message_to_frame(msg: can.Message, index: int, timestamp_ns: int, path="<log
         data=data,
         is_rx=bool(msg.is_rx),
     )
+
+
+class LoggedRecords(logging.Filter):
+    """The records a python-can reader logs while this is installed (``with``), kept off stderr.
+
+    python-can's readers log what they find wrong in a file (a DLC that is not the data
+    length, an unknown object version) and go on; the readers here make that an error, or
+    know it does not concern them, and print nothing but their one line.
+    """
+
+    def __init__(self, logger_name: str) -> None:
+        super().__init__()
+        self.logger = logging.getLogger(logger_name)
+        self.records: list[logging.LogRecord] = []
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        self.records.append(record)
+        return False
+
+    def __enter__(self) -> LoggedRecords:
+        self.logger.addFilter(self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.logger.removeFilter(self)
 
 
 def checked(frames: Iterable[LogFrame], path) -> Iterator[LogFrame]:

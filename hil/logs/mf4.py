@@ -28,8 +28,11 @@ the header's integer start, so nanoseconds survive.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import heapq
+import logging
+import math
 import re
 import sys
 from collections.abc import Iterable, Iterator
@@ -145,7 +148,8 @@ def _open(path):
     reason = None
     try:
         try:
-            mdf = asammdf.MDF(str(path))
+            with _asammdf_quiet():
+                mdf = asammdf.MDF(str(path))
         except Exception as exc:  # noqa: BLE001 -- asammdf raises many types on a bad file; one line
             reason = f"{type(exc).__name__}: {_MDF_OBJECT_RE.sub('', str(exc)).strip()}"
         gc.collect()  # the half-opened object, if any, goes now, while the hook is quiet
@@ -177,8 +181,9 @@ def _start_ns(header) -> int:
     return start_ns
 
 
-def _can_groups(mdf) -> list[tuple[int, str]]:
-    """``(group index, frame kind)`` of the CAN bus-logging groups, as python-can's MF4Reader finds them."""
+def _can_groups(mdf) -> list[tuple[int, int, str]]:
+    """``(group index, channel index, frame kind)`` of the CAN bus-logging groups, as python-can's
+    MF4Reader finds them (the channel by its index: a name found twice in a group is no question)."""
     from asammdf.blocks.v4_constants import BUS_TYPE_CAN, FLAG_CG_BUS_EVENT, SOURCE_BUS
 
     groups = []
@@ -189,19 +194,46 @@ def _can_groups(mdf) -> list[tuple[int, str]]:
             continue
         if not source.source_type & SOURCE_BUS or source.bus_type != BUS_TYPE_CAN:
             continue
-        names = {channel.name for channel in group.channels}
+        names = [channel.name for channel in group.channels]
         for kind in (DATA_FRAME, ERROR_FRAME, REMOTE_FRAME):
             if kind in names:
-                groups.append((index, kind))
+                groups.append((index, names.index(kind), kind))
                 break
     return groups
 
 
-def _group_records(mdf, index: int, kind: str, start_ns: int, order: int) -> Iterator[tuple]:
+def _damaged(path, what: str, exc: BaseException) -> LogFormatError:
+    lines = _MDF_OBJECT_RE.sub("", str(exc)).strip().splitlines()
+    return LogFormatError(f"{path}: damaged MF4: {what} ({type(exc).__name__}: {lines[0] if lines else ''})")
+
+
+@contextlib.contextmanager
+def _asammdf_quiet():
+    """asammdf's logger silenced: on a damaged file it logs tracebacks (to stderr) before it raises.
+
+    What it raises becomes the one-line error; what it only logs (e.g. a database attached
+    to the file that it cannot apply) does not concern the frames read here.
+    """
+    logger = logging.getLogger("asammdf")
+    disabled, logger.disabled = logger.disabled, True
+    try:
+        yield
+    finally:
+        logger.disabled = disabled
+
+
+def _group_records(mdf, group: tuple[int, int, str], start_ns: int, order: int, path) -> Iterator[tuple]:
     """``(timestamp_ns, order, record number, fields)`` of one group, read a chunk at a time."""
+    index, channel, kind = group
     total = mdf.groups[index].channel_group.cycles_nr
     for offset in range(0, total, CHUNK_RECORDS):
-        signal = mdf.get(kind, index, record_offset=offset, record_count=CHUNK_RECORDS, raw=True)
+        try:
+            with _asammdf_quiet():
+                signal = mdf.get(
+                    kind, index, channel, record_offset=offset, record_count=CHUNK_RECORDS, raw=True
+                )
+        except Exception as exc:  # noqa: BLE001 -- asammdf raises many types (zlib, isal, its own); one line
+            raise _damaged(path, f"the records of group {index} from record {offset}", exc) from None
         samples = signal.samples
         names = samples.dtype.names or ()
 
@@ -214,7 +246,16 @@ def _group_records(mdf, index: int, kind: str, start_ns: int, order: int) -> Ite
         edl, brs, esi, bus = column("EDL"), column("BRS"), column("ESI"), column("BusChannel")
         data = samples[f"{kind}.DataBytes"] if f"{kind}.DataBytes" in names else None
         times = signal.timestamps.tolist()
+        if len(times) != len(samples):
+            raise LogFormatError(
+                f"{path}: damaged MF4: {len(times)} times for {len(samples)} records in group {index} "
+                f"from record {offset}"
+            )
         for i, t in enumerate(times):
+            if not math.isfinite(t):
+                raise LogFormatError(
+                    f"{path}: damaged MF4: record {offset + i} of group {index} has time {t}"
+                )
             fields = {
                 "channel": channel_name(int(bus[i])),
                 "arbitration_id": int(ids[i]) & CAN_ID_MASK,
@@ -225,7 +266,13 @@ def _group_records(mdf, index: int, kind: str, start_ns: int, order: int) -> Ite
                 fields.update(is_remote=True, dlc=int(dlc[i]))
             else:
                 # a fixed 64-byte array here; other loggers' variable-length bytes work alike
-                payload = b"" if data is None else bytes(data[i][: int(length[i])])
+                stored = b"" if data is None else bytes(data[i])
+                if int(length[i]) > len(stored):
+                    raise LogFormatError(
+                        f"{path}: damaged MF4: record {offset + i} of group {index} has a data length of "
+                        f"{int(length[i])}, more than its {len(stored)} data bytes"
+                    )
+                payload = stored[: int(length[i])]
                 fields.update(
                     is_error=kind == ERROR_FRAME,
                     is_fd=bool(edl[i]),
@@ -244,9 +291,7 @@ def _iter_records(path) -> Iterator[LogFrame]:
         groups = _can_groups(mdf)
         if not groups:
             raise LogFormatError(f"{path}: no CAN bus-logging channel group (CAN_DataFrame, ...) in the file")
-        merged = heapq.merge(
-            *(_group_records(mdf, i, kind, start_ns, n) for n, (i, kind) in enumerate(groups))
-        )
+        merged = heapq.merge(*(_group_records(mdf, g, start_ns, n, path) for n, g in enumerate(groups)))
         index = 0
         while True:
             try:
