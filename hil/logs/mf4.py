@@ -202,6 +202,27 @@ def _can_groups(mdf) -> list[tuple[int, int, str]]:
     return groups
 
 
+def _records_held(mdf, index: int, path) -> int:
+    """The records of group ``index``: its count, checked against the bytes of its data blocks.
+
+    A damaged count (a bit of ``cycles_nr``) would make a reader ask for records that are
+    not there, 10**15 times over, or leave records unread. Checked where the data group
+    holds this one channel group (no record IDs), as python-can and asammdf write them.
+    """
+    group = mdf.groups[index]
+    cg = group.channel_group
+    total = int(cg.cycles_nr)
+    if group.data_group.record_id_len == 0:
+        record_bytes = int(cg.samples_byte_nr) + int(cg.invalidation_bytes_nr)
+        held = sum(int(block.original_size) for block in group.get_data_blocks())
+        if record_bytes <= 0 or held != total * record_bytes:
+            raise LogFormatError(
+                f"{path}: damaged MF4: channel group {index} states {total} records of {record_bytes} bytes, "
+                f"its data blocks hold {held} bytes"
+            )
+    return total
+
+
 def _damaged(path, what: str, exc: BaseException) -> LogFormatError:
     lines = _MDF_OBJECT_RE.sub("", str(exc)).strip().splitlines()
     return LogFormatError(f"{path}: damaged MF4: {what} ({type(exc).__name__}: {lines[0] if lines else ''})")
@@ -225,7 +246,7 @@ def _asammdf_quiet():
 def _group_records(mdf, group: tuple[int, int, str], start_ns: int, order: int, path) -> Iterator[tuple]:
     """``(timestamp_ns, order, record number, fields)`` of one group, read a chunk at a time."""
     index, channel, kind = group
-    total = mdf.groups[index].channel_group.cycles_nr
+    total = _records_held(mdf, index, path)
     for offset in range(0, total, CHUNK_RECORDS):
         try:
             with _asammdf_quiet():
@@ -246,10 +267,10 @@ def _group_records(mdf, group: tuple[int, int, str], start_ns: int, order: int, 
         edl, brs, esi, bus = column("EDL"), column("BRS"), column("ESI"), column("BusChannel")
         data = samples[f"{kind}.DataBytes"] if f"{kind}.DataBytes" in names else None
         times = signal.timestamps.tolist()
-        if len(times) != len(samples):
+        if len(times) != len(samples) or len(samples) != min(CHUNK_RECORDS, total - offset):
             raise LogFormatError(
-                f"{path}: damaged MF4: {len(times)} times for {len(samples)} records in group {index} "
-                f"from record {offset}"
+                f"{path}: damaged MF4: {len(samples)} records and {len(times)} times read in group {index} "
+                f"from record {offset} of {total}"
             )
         for i, t in enumerate(times):
             if not math.isfinite(t):
