@@ -184,7 +184,9 @@ def test_signal_min_max_equal_packed_values(db, periodic_log):
     assert (sig["BodyVel_FR"].minimum, sig["BodyVel_FR"].maximum) == pytest.approx((-2000 * lsb, 0.0))
     assert sig["BodyVel_RR"].minimum == sig["BodyVel_RR"].maximum == pytest.approx(-16.384)
     assert sig["WheelVel_RL"].maximum == pytest.approx(16.3835)
-    assert sig["RsvBodyAcc_FL"].minimum == pytest.approx(-102.4)
+    # every frame says NOT_AVAILABLE (the DBC's name of raw -2048): a name, not -102.4 m/s^2
+    assert sig["RsvBodyAcc_FL"].minimum is None and sig["RsvBodyAcc_FL"].maximum is None
+    assert sig["RsvBodyAcc_FL"].named_values == [("NOT_AVAILABLE", -2048, 101)]
     assert sig["PLANT_SENSORS_Tick"].maximum == 100
     cur = m["ECU_DAMPER_CMD"].signals
     assert (cur["Current_FL"].minimum, cur["Current_FL"].maximum) == (0, 2000)
@@ -311,8 +313,10 @@ def test_csv_columns_and_rows(db, periodic_log, tmp_path):
         rows = list(csv.reader(f))
     header, body = rows[0], rows[1:]
     assert header[:3] == ["timestamp [s]", "channel", "message"]
-    n_signals = sum(len(db.get_message_by_name(n).signals) for n in _by_name(_inspect(db, periodic_log)))
-    assert len(header) == 3 + n_signals
+    seen = [db.get_message_by_name(n) for n in _by_name(_inspect(db, periodic_log))]
+    n_signals = sum(len(m.signals) for m in seen)
+    n_named = sum(1 for m in seen for s in m.signals if s.choices)  # and a name column each
+    assert n_named == 20 and len(header) == 3 + n_signals + n_named
     assert "PLANT_SENSORS.BodyVel_FL [m/s]" in header
     assert "ECU_DAMPER_CMD.Current_FL [mA]" in header
     assert "PLANT_SENSORS.PLANT_SENSORS_Counter" in header
@@ -347,6 +351,140 @@ def test_plot_file_written(periodic_log, tmp_path):
     assert (
         main([str(periodic_log), "--plot", "PLANT_SENSORS.BodyVel_FL", "Current_FL", "--out", str(out)]) == 0
     )
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# --- value tables (VAL_) --------------------------------------------------------------------
+
+
+def _encoded(db, name: str, t_s: float, **values) -> can.Message:
+    """A frame of message ``name``, every signal 0 but ``values`` (raw numbers or the DBC's names)."""
+    message = db.get_message_by_name(name)
+    signals = {s.name: 0 for s in message.signals}
+    signals.update(values)
+    return _fd(t_s, message.frame_id, message.encode(signals, scaling=True, strict=False))
+
+
+def _enumerated_frames(db) -> list[can.Message]:
+    """RsvBodyAcc_FL: 1.5, NOT_AVAILABLE twice, -3 m/s^2; ECU_STATUS_State: INIT, RUN twice, 9 (no name)."""
+    out = []
+    for k, (acc, state) in enumerate(
+        [(1.5, "INIT"), ("NOT_AVAILABLE", "RUN"), ("NOT_AVAILABLE", "RUN"), (-3.0, 9)]
+    ):
+        out.append(
+            _encoded(
+                db, "PLANT_SENSORS", T0_S + k * 10 * MS, RsvBodyAcc_FL=acc, RsvBodyAcc_FR="NOT_AVAILABLE"
+            )
+        )
+        out.append(_encoded(db, "ECU_STATUS", T0_S + k * 10 * MS + 400 * US, ECU_STATUS_State=state))
+    return out
+
+
+@pytest.fixture()
+def enumerated_log(db, tmp_path) -> Path:
+    return _write_log(tmp_path / "enumerated.log", _enumerated_frames(db))
+
+
+def test_value_tables_name_raw_values_and_keep_them_out_of_ranges(db, enumerated_log):
+    m = _by_name(_inspect(db, enumerated_log))
+    acc = m["PLANT_SENSORS"].signals["RsvBodyAcc_FL"]
+    assert acc.count == 4 and acc.unnamed == 2
+    assert (acc.minimum, acc.maximum) == pytest.approx((-3.0, 1.5))  # not -102.4, the sentinel's number
+    assert acc.named_values == [("NOT_AVAILABLE", -2048, 2)]
+    state = m["ECU_STATUS"].signals["ECU_STATUS_State"]
+    assert state.named_values == [("INIT", 0, 1), ("RUN", 1, 2)]
+    assert (state.minimum, state.maximum, state.unnamed) == (9, 9, 1)  # a raw value the table does not name
+    velocity = m["PLANT_SENSORS"].signals["BodyVel_FL"]  # no value table: a range, as before
+    assert velocity.named_values == [] and (velocity.minimum, velocity.maximum) == (0, 0)
+
+
+def test_value_tables_in_the_table_json_and_csv(db, enumerated_log, tmp_path, capsys):
+    out_json, out_csv = tmp_path / "s.json", tmp_path / "s.csv"
+    assert main([str(enumerated_log), "--json", str(out_json), "--csv", str(out_csv)]) == 0
+    text = capsys.readouterr().out
+    assert "| PLANT_SENSORS.RsvBodyAcc_FL | m/s^2 | 4 | -3 | 1.5 | NOT_AVAILABLE (2) |" in text
+    assert "| PLANT_SENSORS.RsvBodyAcc_FR | m/s^2 | 4 | - | - | NOT_AVAILABLE (4) |" in text
+    assert "| ECU_STATUS.ECU_STATUS_State |  | 4 | 9 | 9 | INIT (1), RUN (2) |" in text
+    assert "| ECU_STATUS.ECU_STATUS_FltE2eCrc |  | 4 | - | - | OK (4) |" in text
+    assert "-102.4" not in text
+    sensors = {m["name"]: m for m in json.loads(out_json.read_text())["messages"]}
+    acc = sensors["PLANT_SENSORS"]["signals"]["RsvBodyAcc_FL"]
+    assert acc == {
+        "unit": "m/s^2",
+        "count": 4,
+        "min": -3.0,
+        "max": 1.5,
+        "unnamed_count": 2,
+        "named": [{"name": "NOT_AVAILABLE", "raw": -2048, "count": 2}],
+    }
+    assert sensors["ECU_STATUS"]["signals"]["ECU_STATUS_State"]["named"] == [
+        {"name": "INIT", "raw": 0, "count": 1},
+        {"name": "RUN", "raw": 1, "count": 2},
+    ]
+    assert "named" not in sensors["PLANT_SENSORS"]["signals"]["BodyVel_FL"]
+    with open(out_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
+    acc_rows = [
+        (r["PLANT_SENSORS.RsvBodyAcc_FL [m/s^2]"], r["PLANT_SENSORS.RsvBodyAcc_FL name"])
+        for r in rows
+        if r["message"] == "PLANT_SENSORS"
+    ]
+    assert acc_rows == [
+        ("1.50", ""),
+        ("-102.40", "NOT_AVAILABLE"),
+        ("-102.40", "NOT_AVAILABLE"),
+        ("-3.00", ""),
+    ]
+    states = [
+        (r["ECU_STATUS.ECU_STATUS_State"], r["ECU_STATUS.ECU_STATUS_State name"])
+        for r in rows
+        if r["message"] == "ECU_STATUS"
+    ]
+    assert states == [("0", "INIT"), ("1", "RUN"), ("1", "RUN"), ("9", "")]
+    # cantools, told to decode the names, names the same frames the same
+    by_cantools = []
+    for frame in _enumerated_frames(db):
+        if frame.arbitration_id == msgs.ECU_STATUS_FRAME_ID:
+            value = db.decode_message(frame.arbitration_id, frame.data, decode_choices=True)[
+                "ECU_STATUS_State"
+            ]
+            by_cantools.append(
+                str(value) if isinstance(value, cantools.database.namedsignalvalue.NamedSignalValue) else ""
+            )
+    assert by_cantools == [name for _, name in states]
+
+
+def test_plot_of_an_enumerated_signal_has_its_names_on_the_axis(db):
+    from matplotlib.figure import Figure
+
+    from hil.logs.plot import _named_axis
+
+    state = db.get_message_by_name("ECU_STATUS").get_signal_by_name("ECU_STATUS_State")
+    ax = Figure().subplots()
+    drawn = _named_axis(ax, state, [0.0, 1.0, 1.0, 3.0])
+    assert list(drawn) == [0.0, 1.0, 1.0, 3.0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["INIT", "RUN", "DEGRADED", "FAILSAFE"]
+    assert list(ax.get_yticks()) == [0, 1, 2, 3]
+    # a measurement with a sentinel: the sentinel is left out of the line, and said
+    acc = db.get_message_by_name("PLANT_SENSORS").get_signal_by_name("RsvBodyAcc_FL")
+    ax = Figure().subplots()
+    drawn = list(_named_axis(ax, acc, [1.5, -102.4, -3.0]))
+    assert drawn[0] == 1.5 and drawn[2] == -3.0 and drawn[1] != drawn[1]  # NaN: a gap
+    assert [t.get_text() for t in ax.texts] == ["not drawn: NOT_AVAILABLE (1)"]
+
+
+def test_plot_of_enumerated_and_sentinel_signals_is_written(enumerated_log, tmp_path):
+    out = tmp_path / "fig.png"
+    argv = [
+        str(enumerated_log),
+        "--plot",
+        "ECU_STATUS_State",
+        "RsvBodyAcc_FL",
+        "RsvBodyAcc_FR",
+        "--out",
+        str(out),
+    ]
+    assert main(argv) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

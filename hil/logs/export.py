@@ -9,7 +9,7 @@ from itertools import islice
 
 from hil.logs.candump import NS_PER_S, LogFrame
 from hil.logs.decode import iter_decoded
-from hil.logs.inspect import InspectReport
+from hil.logs.inspect import InspectReport, raw_value, value_names
 
 
 def _fmt(value, spec: str = ".3f") -> str:
@@ -71,12 +71,17 @@ def format_report(report: InspectReport) -> str:
             )
             + " |"
         )
-    lines += ["", "| signal | unit | frames | min | max |", "| --- | --- | ---: | ---: | ---: |"]
+    lines += [
+        "",
+        "| signal | unit | frames | min | max | named values (frames) |",
+        "| --- | --- | ---: | ---: | ---: | --- |",
+    ]
     for m in report.messages:
         for s in m.signals.values():
+            named = ", ".join(f"{name} ({n})" for name, _, n in s.named_values) or ("none" if s.names else "")
             lines.append(
                 f"| {m.name}.{s.name} | {s.unit} | {s.count} | {_fmt_value(s.minimum)} "
-                f"| {_fmt_value(s.maximum)} |"
+                f"| {_fmt_value(s.maximum)} | {named} |"
             )
     lines.append("")
     lines.append(
@@ -96,6 +101,15 @@ def format_report(report: InspectReport) -> str:
 
 def _pct(x):
     return None if x is None else x * 100
+
+
+def _signal_dict(s) -> dict:
+    """One signal's statistics; with a value table, the named values seen and the frames of the others."""
+    out = {"unit": s.unit, "count": s.count, "min": s.minimum, "max": s.maximum}
+    if s.names:
+        out["unnamed_count"] = s.unnamed
+        out["named"] = [{"name": name, "raw": raw, "count": n} for name, raw, n in s.named_values]
+    return out
 
 
 def report_to_dict(report: InspectReport) -> dict:
@@ -127,10 +141,7 @@ def report_to_dict(report: InspectReport) -> dict:
                     "lost_frames": m.e2e.lost_frames,
                     "status": dict(sorted(m.e2e.status.items())),
                 },
-                "signals": {
-                    s.name: {"unit": s.unit, "count": s.count, "min": s.minimum, "max": s.maximum}
-                    for s in m.signals.values()
-                },
+                "signals": {s.name: _signal_dict(s) for s in m.signals.values()},
             }
         )
     return {
@@ -165,11 +176,22 @@ def _csv_formatters(message) -> dict:
     for s in message.signals:
         digits = max(_decimals(s.scale), _decimals(s.offset))
         out[s.name] = (lambda v, d=digits: f"{v:.{d}f}") if digits else (lambda v: str(round(v)))
+        names = value_names(s)
+        if names:
+            out[s.name + NAME_COLUMN] = lambda v, s=s, names=names: names.get(raw_value(s, v), "")
     return out
 
 
+#: Suffix of the CSV column of a signal's value names (``MESSAGE.SIGNAL name``).
+NAME_COLUMN = " name"
+
+
 def csv_columns(db, report: InspectReport) -> list[tuple[str, str, str]]:
-    """``(message, signal, header)`` per CSV signal column: DBC messages seen in the log, DBC order."""
+    """``(message, signal, header)`` per CSV signal column: DBC messages seen in the log, DBC order.
+
+    A signal with a value table has a second column, ``MESSAGE.SIGNAL name``: its signal
+    entry is ``SIGNAL name``.
+    """
     present = {m.name for m in report.messages if m.known and any(s.count for s in m.signals.values())}
     cols = []
     for message in sorted(db.messages, key=lambda m: m.frame_id):
@@ -178,6 +200,8 @@ def csv_columns(db, report: InspectReport) -> list[tuple[str, str, str]]:
         for s in message.signals:
             header = f"{message.name}.{s.name}" + (f" [{s.unit}]" if s.unit else "")
             cols.append((message.name, s.name, header))
+            if s.choices:
+                cols.append((message.name, s.name + NAME_COLUMN, f"{message.name}.{s.name}{NAME_COLUMN}"))
     return cols
 
 
@@ -192,7 +216,9 @@ def write_csv(path, db, frames: Iterable[LogFrame], report: InspectReport) -> in
     Columns: ``timestamp [s]`` (as in the log), ``channel``, ``message``, then one column
     per signal of every message seen, named ``MESSAGE.SIGNAL [unit]``; empty where the
     row's message does not have the signal. Values are physical, with as many decimals
-    as the signal's scale and offset need.
+    as the signal's scale and offset need. A signal with a value table in the DBC has a
+    column ``MESSAGE.SIGNAL name`` beside it: the name of the row's raw value, empty
+    where the table does not name it (the number is in the signal's own column).
 
     The columns come from ``report``, so ``frames`` is a second pass over the log the
     report was made of (e.g. :func:`hil.logs.candump.iter_candump_log` again); only the
@@ -214,6 +240,9 @@ def write_csv(path, db, frames: Iterable[LogFrame], report: InspectReport) -> in
                 i = position.get((message.name, name))
                 if i is not None:
                     cells[i] = fmt[name](value)
+                    j = position.get((message.name, name + NAME_COLUMN))
+                    if j is not None:
+                        cells[j] = fmt[name + NAME_COLUMN](value)
             writer.writerow([frame.timestamp_text, frame.channel, message.name, *cells])
             rows += 1
     return rows

@@ -90,22 +90,60 @@ def log_frame_time_s(frame: LogFrame, nominal_bitrate: int, data_bitrate: int) -
     )
 
 
+def value_names(signal) -> dict[int, str]:
+    """The DBC's value table of a cantools signal (``VAL_``): raw value -> name; empty if it has none."""
+    return {int(raw): str(name) for raw, name in (signal.choices or {}).items()}
+
+
+def raw_value(signal, value) -> int | None:
+    """The raw integer of a signal's physical ``value`` (cantools' own conversion); None if it has none."""
+    try:
+        raw = signal.conversion.numeric_scaled_to_raw(value)
+    except (ArithmeticError, ValueError, TypeError):
+        return None
+    return int(raw) if float(raw).is_integer() else None
+
+
 @dataclass
 class SignalStats:
-    """Physical range of one signal over the frames of its message that decoded."""
+    """Range of one signal over the frames of its message that decoded, and its named values seen.
+
+    A signal with a value table in the DBC (``VAL_``, cantools' ``choices``) counts the
+    frames of each named raw value (``named``: raw -> frames) apart: they are states or
+    sentinels (``NOT_AVAILABLE``), not numbers, and ``minimum`` and ``maximum`` are the
+    range of the other values only (``None`` when every value was named).
+    """
 
     name: str
     unit: str
     count: int = 0
     minimum: float | None = None
     maximum: float | None = None
+    names: dict[int, str] = field(default_factory=dict, repr=False)  # the value table: raw -> name
+    named: dict[int, int] = field(default_factory=dict)  # named raw values seen -> frames
+    signal: object = field(default=None, repr=False, compare=False)  # cantools' signal, for raw values
 
     def add(self, value) -> None:
         self.count += 1
+        if self.names:
+            raw = raw_value(self.signal, value)
+            if raw in self.names:
+                self.named[raw] = self.named.get(raw, 0) + 1
+                return
         if self.minimum is None or value < self.minimum:
             self.minimum = value
         if self.maximum is None or value > self.maximum:
             self.maximum = value
+
+    @property
+    def unnamed(self) -> int:
+        """Frames whose value the value table does not name (those of ``minimum`` and ``maximum``)."""
+        return self.count - sum(self.named.values())
+
+    @property
+    def named_values(self) -> list[tuple[str, int, int]]:
+        """``(name, raw, frames)`` of the named values seen, by raw value."""
+        return [(self.names[raw], raw, n) for raw, n in sorted(self.named.items())]
 
 
 @dataclass
@@ -337,7 +375,10 @@ def inspect_frames(
                     known=True,
                     cycle_time_ms=message.cycle_time or None,
                     dbc_length=message.length,
-                    signals={s.name: SignalStats(s.name, s.unit or "") for s in message.signals},
+                    signals={
+                        s.name: SignalStats(s.name, s.unit or "", names=value_names(s), signal=s)
+                        for s in message.signals
+                    },
                 )
                 config = e2e_config(message)
                 if config is not None:
