@@ -181,6 +181,19 @@ class _Objects:
             )
 
 
+def header_object_count(path) -> int | None:
+    """The object count a BLF file's header states (a progress bar's total); None without a whole header.
+
+    Read from the header's bytes alone: python-can's ``BLFReader`` reads the rest of a
+    header of the size the file states, the whole file for a damaged size.
+    """
+    with open(path, "rb") as f:
+        head = f.read(FILE_HEADER_SIZE)
+    if len(head) < FILE_HEADER_SIZE or not head.startswith(BLF_MAGIC):
+        return None
+    return int(_Blf().header.unpack_from(head)[12])
+
+
 def _read_header(path, blf: _Blf, actual_size: int) -> int:
     """The header's size, after checking the header: ``LOGG``, whole, sizes that fit the file."""
     with open(path, "rb") as f:

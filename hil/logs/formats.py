@@ -142,13 +142,9 @@ def frame_count_estimate(path, default: str | None = None) -> int | None:
                     lines += chunk.count(b"\n")
             return lines
         if name == "blf":
-            import can
+            from hil.logs.blf import header_object_count
 
-            reader = can.BLFReader(str(path))
-            try:
-                return int(reader.object_count)
-            finally:
-                reader.stop()
+            return header_object_count(path)
         if name == "mf4":
             from hil.logs.mf4 import _require_asammdf
 
