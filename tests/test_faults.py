@@ -354,15 +354,21 @@ def test_drop_burst_window_boundaries(make_pair):
     dropped = [t for t, frames in received.items() if not frames]
     assert dropped == list(range(1000, 1050))  # start inclusive, end exclusive
     assert all(tick_of(frames[0]) == t for t, frames in received.items() if frames)
-    events = read_log(log)
+    tx.shutdown()
+    *events, closing = read_log(log)
+    first = events[0].pop("data")
     assert events[0] == {
         "tick": 1000,
         "fault": 0,
         "kind": "drop",
         "target": "PLANT_SENSORS",
         "action": "drop",
+        "id": messages.PLANT_SENSORS_FRAME_ID,
     }
+    assert messages.get_bits_le(bytes.fromhex(first), 16, 16) == 1000  # the frame dropped, as sent
     assert [e["tick"] for e in events] == dropped
+    # the closing line: every frame the node handed the transmit line, by identifier
+    assert closing == {"tick": 1059, "fault": None, "action": "sent", "frames": {"256": 70}}
 
 
 def test_drop_rate_is_seeded(make_pair):
@@ -400,6 +406,9 @@ def test_delay_frames_arrive_n_ticks_late_in_order(make_pair):
     assert all(late[t] == 0 for t in range(1100, 1110))
     assert stamps[1000] == pytest.approx(1002e-3)  # stamped when released
     events = read_log(log)
+    frames = [(e.pop("id"), bytes.fromhex(e.pop("data"))) for e in events[:3]]
+    assert frames[2] == frames[0] and messages.get_bits_le(frames[0][1], 16, 16) == 1000  # released as held
+    assert {i for i, _ in frames} == {messages.ECU_DAMPER_CMD_FRAME_ID}
     assert events[:3] == [
         {
             "tick": 1000,
@@ -434,7 +443,9 @@ def test_delay_discards_frames_held_at_shutdown(make_pair):
     for t in range(8, 12):
         tx.send(sender.sensors(t))
     tx.shutdown()
-    assert [e["action"] for e in read_log(log)][-2:] == ["discard", "discard"]
+    events = read_log(log)
+    assert [e["action"] for e in events][-3:] == ["discard", "discard", "sent"]
+    assert [messages.get_bits_le(bytes.fromhex(e["data"]), 16, 16) for e in events[-3:-1]] == [10, 11]
 
 
 @pytest.mark.parametrize("bits", [1, 2, 5])
@@ -586,7 +597,7 @@ def test_two_identical_runs_give_identical_frames_and_logs(make_pair):
     assert first == second
     frames, log = first
     assert len(frames) > 50 and log.count(b"\n") > 50
-    assert {json.loads(line)["fault"] for line in log.splitlines()} == set(range(len(MIXED)))
+    assert {json.loads(line)["fault"] for line in log.splitlines()} == {*range(len(MIXED)), None}
 
 
 def test_fault_env_starts_a_node_behind_the_wrapper(tmp_path, monkeypatch, channel):
@@ -616,7 +627,9 @@ def test_fault_env_starts_a_node_behind_the_wrapper(tmp_path, monkeypatch, chann
     finally:
         ecu.shutdown()
         plant.shutdown()
-    assert [(e["tick"], e["fault"]) for e in read_log(tmp_path / "faults.jsonl")] == [(3, 2), (4, 2)]
+    *events, closing = read_log(tmp_path / "faults.jsonl")
+    assert [(e["tick"], e["fault"]) for e in events] == [(3, 2), (4, 2)]
+    assert closing["action"] == "sent" and closing["frames"] == {"257": 8}
 
 
 def test_fault_env_wraps_the_configured_bus_by_default(tmp_path, monkeypatch):

@@ -417,7 +417,8 @@ def test_foreign_identifiers_and_error_frames_in_a_readable_log():
 
     log = Path(__file__).parent / "files" / "logs" / "candump_fd_mixed.log"
     db = cantools.database.load_file(str(DBC_PATH))
-    report = inspect_frames(read_candump_log(log), db)
-    reasons = validity.log_reasons(report, faults=True, sensors_sent=None, commands_sent=None)
+    frames = read_candump_log(log)
+    report = inspect_frames(frames, db)
+    reasons = validity.log_reasons(report, frames, sent={})
     assert reasons[0].startswith("5 foreign frames in the log") and "0x7DF" in reasons[0]
     assert "1 error frames in the log" in reasons

@@ -67,7 +67,7 @@ def fault_table(faults, paths: dict, trace, n_ticks: int, faulted: dict, clean: 
     inserted_at: dict[int, int] = {}
     for path in paths.get("fault_logs", []):
         for ev in read_jsonl(path):
-            if ev.get("tick") is not None:
+            if ev.get("tick") is not None and ev.get("fault") is not None:  # not the closing count
                 inserted_at[ev["fault"]] = min(inserted_at.get(ev["fault"], ev["tick"]), ev["tick"])
     event_files = paths["ecu_events"]
     ecu_events = [

@@ -24,10 +24,20 @@ lost frames on the bus and non-finite states are never explained by a fault.
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 
-from firmware_py.messages import ECU_STATE_DEGRADED, ECU_STATE_FAILSAFE
+from firmware_py.messages import (
+    ECU_DAMPER_CMD_FRAME_ID,
+    ECU_STATE_DEGRADED,
+    ECU_STATE_FAILSAFE,
+    PLANT_SENSORS_FRAME_ID,
+)
 from hil.analysis.fault_table import read_jsonl
+from hil.faults.frames import database
+from hil.faults.inserter import unwrap_tick
+from hil.faults.journal import LineAccount
 from plant.vehicle import OUTPUT_COLUMNS
 
 #: Realtime: the share of ticks that may miss their deadline (or get a late command), %.
@@ -45,8 +55,8 @@ ECU_ERROR_COUNTERS = (
     "tx_errors",
 )
 ECU_BAD_STATES = {ECU_STATE_DEGRADED: "DEGRADED", ECU_STATE_FAILSAFE: "FAILSAFE"}
-SENSOR_MESSAGE = "PLANT_SENSORS"
-COMMAND_MESSAGE = "ECU_DAMPER_CMD"
+SENSOR_ID = PLANT_SENSORS_FRAME_ID
+COMMAND_ID = ECU_DAMPER_CMD_FRAME_ID
 NAMES_SHOWN = 6
 
 
@@ -93,43 +103,181 @@ def bus_drop_reasons(hub: dict | None) -> list[str]:
     return [f"the bus dropped {total} frames{scope}" + (": " + ", ".join(parts) if parts else "")]
 
 
-def log_reasons(report, *, faults: bool, sensors_sent: int | None, commands_sent: int | None) -> list[str]:
-    """The log against the database and the nodes' own counts (an :class:`InspectReport`)."""
-    reasons = []
-    by_name = {m.name: m for m in report.messages}
-    unknown = [m for m in report.messages if not m.known]
-    if unknown:
-        total = sum(m.count for m in unknown)
-        ids = ", ".join(m.name for m in unknown[:NAMES_SHOWN]) + (
-            ", ..." if len(unknown) > NAMES_SHOWN else ""
+def _id_text(frame_id: int, extended: bool = False) -> str:
+    return f"0x{frame_id:08X}" if extended else f"0x{frame_id:03X}"
+
+
+def _frames(n: int) -> str:
+    return f"{n} frame" if n == 1 else f"{n} frames"
+
+
+def _names(items: list[str]) -> str:
+    return ", ".join(items[:NAMES_SHOWN]) + (", ..." if len(items) > NAMES_SHOWN else "")
+
+
+def frames_sent(
+    plant: dict, ecu_runs: list[dict], account: LineAccount | None
+) -> tuple[dict[int, int], list[str]]:
+    """The frames the nodes sent, per identifier, and the reasons their records disagree.
+
+    The nodes count their own sensor frames (the plant's ticks) and commands (each ECU
+    run's ``commands_sent``); with faults inserted every node sends through a transmit
+    line whose journal counts every frame it was handed, by identifier, a killed node's
+    included (:mod:`hil.faults.journal`): those counts are the record, and the nodes' own
+    counts must agree with them.
+    """
+    own = {}
+    if plant.get("complete"):
+        own[SENSOR_ID] = int(plant["ticks_done"]) + 1
+    if ecu_runs and not (account is not None and account.killed):  # a killed ECU reports nothing
+        own[COMMAND_ID] = sum(
+            int(ecu.get("commands_sent", int(ecu["task_runs"]) - int(ecu.get("tx_errors", 0))))
+            for ecu in ecu_runs
         )
-        reasons.append(f"{total} foreign frames in the log (identifiers not in the database: {ids})")
-    wrong_length = {m.name: m.wrong_length for m in report.messages if m.known and m.wrong_length}
+    if account is None:
+        return own, []
+    if account.sent is None:
+        return own, [
+            f"the fault inserter's journal {', '.join(account.unclosed)} does not end with the frames its "
+            "node sent (the node stopped without closing its bus): only the nodes' own counts are checked"
+        ]
+    reasons = []
+    for frame_id, count in own.items():
+        line = account.sent.get(frame_id, 0)
+        if line != count:
+            who = "plant" if frame_id == SENSOR_ID else "ECU"
+            reasons.append(
+                f"the {who} counted {count} {_name(frame_id)} frames sent, but its transmit line was "
+                f"handed {line}"
+            )
+    return dict(account.sent), reasons
+
+
+def _name(frame_id: int) -> str:
+    info = database().by_id.get(frame_id)
+    return info.name if info is not None else _id_text(frame_id)
+
+
+def log_reasons(report, frames, *, sent: dict[int, int], account: LineAccount | None = None) -> list[str]:
+    """Every frame of the log accounted for (an :class:`InspectReport` and the log's frames).
+
+    Each data frame is either one a fault inserter reports having put on the bus (a frame
+    it corrupted, repeated, froze, range-forced or added: ``account``, its bytes matched
+    once each) or one a node sent unchanged, which must be a frame of the database of
+    its length with a valid E2E CRC. Per identifier, the node's frames in the log must be
+    as many as the node sent (``sent``; identifiers not in it: not counted) less those the
+    inserters took off the bus (dropped, discarded or replaced), and every frame the
+    inserters report having sent must be in the log. Repeated, out-of-sequence or lost
+    E2E counters are reasons for every message no fault acted on and whose sender was not
+    killed; for the others they are the reported faults' consequences, and a frame more
+    or less than reported shows in the counts.
+    """
+    db = database().by_id
+    added = {i: Counter(c) for i, c in account.added.items()} if account is not None else {}
+    removed = account.removed if account is not None else Counter()
+    own: Counter = Counter()
+    foreign: Counter = Counter()
+    wrong_length: Counter = Counter()
+    bad_crc: dict[str, list[int]] = {}
+    ticks: dict[int, dict[int, list[int]]] = {}
+    last_tick: dict[int, int | None] = {}
+    error_frames = 0
+    for f in frames:
+        if f.is_error:
+            error_frames += 1
+            continue
+        key = None if f.is_extended else f.arbitration_id
+        made = added.get(key)
+        if made and made[f.data] > 0:
+            made[f.data] -= 1  # a frame a fault inserter reports having sent
+            continue
+        info = db.get(key)
+        if info is None:
+            foreign[_id_text(f.arbitration_id, f.is_extended)] += 1
+        elif f.is_remote or len(f.data) != info.length:
+            wrong_length[info.name] += 1
+        else:
+            own[key] += 1
+            if not info.crc_ok(f.data):
+                bad_crc.setdefault(info.name, []).append(f.line)
+            field = info.tick_field
+            if field is not None:
+                tick = unwrap_tick(field.read(f.data), field.length, last_tick.get(key))
+                last_tick[key] = tick
+                ticks.setdefault(key, {}).setdefault(tick, []).append(f.line)
+    reasons = []
+    if foreign:
+        reasons.append(
+            f"{sum(foreign.values())} foreign frames in the log (identifiers not in the database"
+            + (" and not added by an inserted fault" if account is not None else "")
+            + f": {_names(sorted(foreign))})"
+        )
     if wrong_length:
-        reasons.append(f"frames of the wrong length in the log: {_nonzero(wrong_length)}")
-    if report.error_frames:
-        reasons.append(f"{report.error_frames} error frames in the log")
-    if faults:
-        return reasons
+        reasons.append(f"frames of the wrong length in the log: {_nonzero(dict(wrong_length))}")
+    if error_frames:
+        reasons.append(f"{error_frames} error frames in the log")
+    for frame_id in sorted(set(sent) | set(own)):
+        if frame_id not in sent or frame_id not in db:
+            continue
+        expected = sent[frame_id] - removed[frame_id]
+        if own[frame_id] == expected:
+            continue
+        name = db[frame_id].name
+        took = (
+            f", of which the fault inserters took {removed[frame_id]} off the bus"
+            if removed[frame_id]
+            else ""
+        )
+        text = (
+            f"the log holds {own[frame_id]} {name} frames as their sender sent them, but it sent "
+            f"{sent[frame_id]}{took}: "
+        )
+        if own[frame_id] > expected:
+            text += f"{_frames(own[frame_id] - expected)} no node sent and no fault inserted"
+            doubled = [
+                f"tick {t} at lines {', '.join(map(str, lines))}"
+                for t, lines in ticks.get(frame_id, {}).items()
+                if len(lines) > 1
+            ]
+            if doubled:
+                text += f" (a second frame for {_names(doubled)})"
+        else:
+            text += f"{_frames(expected - own[frame_id])} missing that no inserted fault took off the bus"
+        reasons.append(text)
+    if bad_crc:
+        reasons.append(
+            "E2E CRC errors in the log on frames no inserted fault corrupted: "
+            + "; ".join(
+                f"{name} {len(lines)} (line {_names([str(n) for n in lines])})"
+                for name, lines in bad_crc.items()
+            )
+        )
+    missing = {_name(i): sum(c.values()) for i, c in added.items() if sum(c.values())}
+    if missing:
+        reasons.append(
+            f"frames the fault inserters report having sent are not in the log: {_nonzero(missing)}"
+        )
+    explained = set(account.touched) if account is not None else set()
+    killed = account.killed_nodes if account is not None else set()
     e2e = {}
     for m in report.messages:
-        if m.e2e is None:
+        if m.e2e is None or m.frame_id in explained or (m.frame_id in db and db[m.frame_id].sender in killed):
             continue
         e = m.e2e
-        counts = {"CRC errors": e.crc_errors, "repeated": e.repeated, "out of sequence": e.wrong_sequence}
-        counts["lost"] = e.lost_frames
+        counts = {"repeated": e.repeated, "out of sequence": e.wrong_sequence, "lost": e.lost_frames}
         if any(counts.values()):
             e2e[m.name] = _nonzero(counts)
     if e2e:
         reasons.append(
-            "E2E check of the log with no fault inserted: "
+            "E2E counters in the log "
+            + (
+                "of messages no inserted fault acted on: "
+                if account is not None
+                else "with no fault inserted: "
+            )
             + "; ".join(f"{name}: {text}" for name, text in e2e.items())
             + " (a second sender, or frames lost or reordered)"
         )
-    for name, sent in ((SENSOR_MESSAGE, sensors_sent), (COMMAND_MESSAGE, commands_sent)):
-        logged = by_name[name].count if name in by_name else 0
-        if sent is not None and logged != sent:
-            reasons.append(f"the log holds {logged} {name} frames, the sender sent {sent}")
     return reasons
 
 

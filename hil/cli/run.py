@@ -32,6 +32,7 @@ from hil.cli.sim import IMPROVEMENT_NOTE, add_model_arguments, model_for, model_
 from hil.control.reference import PassiveController
 from hil.errors import CliError, RunFailed, Terminated
 from hil.faults.inserter import unwrap_tick
+from hil.faults.journal import JournalError, read_journals
 from hil.faults.spec import KINDS, FaultSpecError, check_faults_in_run, faults_from_toml, parse_faults
 from hil.logs.candump import LogFormatError, parse_candump_line, read_candump_log
 from hil.logs.formats import write_formats
@@ -352,16 +353,18 @@ def _partial(run_dir: Path) -> dict:
 
 
 def _inspect_log(log: Path):
-    """``(InspectReport, None)`` of the run's log, or ``(None, why)`` if it is not a readable log."""
+    """``(InspectReport, frames, None)`` of the run's log, or ``(None, None, why)`` if it is not a
+    readable log."""
     db = cantools.database.load_file(str(DBC_PATH))
     try:
-        return inspect_frames(read_candump_log(log), db, log=str(log), dbc=str(DBC_PATH)), None
+        frames = read_candump_log(log)
+        return inspect_frames(frames, db, log=str(log), dbc=str(DBC_PATH)), frames, None
     except LogFormatError as exc:
         why = str(exc)
     foreign = _foreign_ids(log, db)
     if foreign:
         why += f"; it holds frames with identifiers not in the database: {', '.join(foreign)}"
-    return None, why
+    return None, None, why
 
 
 def _foreign_ids(log: Path, db) -> list[str]:
@@ -392,14 +395,17 @@ def scenario_validity(
     ecu_stats = Path(paths["ecu_stats"])
     candidates = (ecu_stats, ecu_stats.with_name(ECU_RESTART_STATS))
     ecu_runs = [s for s in map(_read_json, candidates) if s is not None]
-    log_report, log_error = _inspect_log(Path(paths["log"]))
-    sensors_sent = int(plant["ticks_done"]) + 1 if plant.get("complete") else None
-    commands_sent = None
-    if len(ecu_runs) == 1:
-        ecu = ecu_runs[0]
-        commands_sent = int(ecu.get("commands_sent", int(ecu["task_runs"]) - int(ecu.get("tx_errors", 0))))
+    log_report, log_frames, log_error = _inspect_log(Path(paths["log"]))
     checked = []
     reasons = []
+    account = None
+    if faults:
+        try:
+            account = read_journals(paths.get("fault_logs", []))
+        except JournalError as exc:
+            reasons.append(f"the fault inserters' journals cannot be read: {exc}")
+    sent, sent_reasons = validity.frames_sent(plant, ecu_runs, account)
+    reasons += sent_reasons
     if mode == "realtime":
         checked.append(f"realtime deadlines and late commands (limit {limit_pct:g} %)")
         reasons += validity.deadline_reasons(plant, limit_pct)
@@ -407,16 +413,21 @@ def scenario_validity(
         checked.append("frames dropped by the bus")
         reasons += validity.bus_drop_reasons(paths["hub"])
     checked.append("the log against the database (identifiers, lengths, error frames)")
-    if not faults:
-        checked.append("the log's E2E and frame counts against the senders'")
+    checked.append(
+        "every frame of the log: the nodes' own (E2E, counts against the senders') or reported by the "
+        "fault inserters"
+        if faults
+        else "the log's E2E and frame counts against the senders'"
+    )
+    inserted = account is not None and bool(account.inserted)
+    if not inserted:
         checked.append("the nodes' error counters, ECU states and damper fail-safe")
     if log_report is None:
         reasons.append(f"the log cannot be checked: {log_error}")
     else:
-        reasons += validity.log_reasons(
-            log_report, faults=faults, sensors_sent=sensors_sent, commands_sent=commands_sent
-        )
-    reasons += validity.node_reasons(plant, ecu_runs, validity.ecu_states(paths["ecu_events"]), faults=faults)
+        reasons += validity.log_reasons(log_report, log_frames, sent=sent, account=account)
+    states = validity.ecu_states(paths["ecu_events"])
+    reasons += validity.node_reasons(plant, ecu_runs, states, faults=inserted)
     checked.append("the plant's damper and the ECU's calibration against the run's model")
     reasons += validity.calibration_reasons(ecu_runs, semi.model, plant.get("damper"))
     checked.append("finite states")

@@ -77,6 +77,14 @@ class MessageInfo:
         counter = data[E2E_P02_COUNTER_BYTE] & E2E_P02_COUNTER_MASK
         data[E2E_P02_CRC_BYTE] = e2e_p02_compute_crc(config, data, counter)
 
+    def crc_ok(self, data) -> bool:
+        """Whether a frame of this message's length carries the E2E Profile 2 CRC of its bytes."""
+        if len(data) != self.length:
+            return False
+        config = getattr(messages, f"E2E_CONFIG_{self.name}")
+        counter = data[E2E_P02_COUNTER_BYTE] & E2E_P02_COUNTER_MASK
+        return data[E2E_P02_CRC_BYTE] == e2e_p02_compute_crc(config, bytearray(data), counter)
+
 
 @dataclass(frozen=True)
 class Database:

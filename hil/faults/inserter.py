@@ -36,6 +36,8 @@ from hil.faults.frames import SENSOR_MESSAGE, MessageInfo, database
 from hil.faults.spec import BABBLE, CORRUPT, DELAY, DROP, FREEZE, KILL, RANGE, REPEAT, Fault
 
 TICKS_PER_S = 1000  # plant ticks are 1 ms
+#: The action of the journal's closing line (:meth:`FaultLog.sent`).
+SENT_ACTION = "sent"
 BITS_PER_BYTE = 8
 
 
@@ -60,12 +62,22 @@ def _copy_with(msg: can.Message, data=None, timestamp: float | None = None) -> c
     return new
 
 
+def frame_fields(msg: can.Message) -> dict[str, Any]:
+    """How the journal names a frame: its identifier and its bytes (hex), as they go on the bus."""
+    return {"id": msg.arbitration_id, "data": bytes(msg.data).hex()}
+
+
 class FaultLog:
     """The applied fault events, kept in memory and appended to a JSONL file if given.
 
     One line per event: ``{"tick": T, "fault": INDEX, "kind": ..., "target": ...,
-    "action": ..., ...details}``. The file is line-buffered so that a killed process
-    leaves complete lines; it is appended to, so a restarted node continues it.
+    "action": ..., ...details}``; an event about a frame names it by ``id`` (its
+    identifier) and ``data`` (its bytes, hex), and one that replaces a frame names the
+    bytes it replaced in ``replaced``, so that the log can be reconciled frame by frame
+    (``docs/faults.md``, "The fault log"). When the node stops (or is killed) the last
+    line, ``"action": "sent"``, counts the frames the node handed its transmit line, per
+    identifier. The file is line-buffered so that a killed process leaves complete
+    lines; it is appended to, so a restarted node continues it.
     """
 
     def __init__(self, path: str | os.PathLike | None = None) -> None:
@@ -76,6 +88,15 @@ class FaultLog:
         target = fault.message if fault.signal is None else f"{fault.message}.{fault.signal}"
         record = {"tick": tick, "fault": index, "kind": fault.kind, "target": target, "action": action}
         record.update(details)
+        self._write(record)
+
+    def sent(self, tick: int | None, frames: dict[int, int]) -> None:
+        """The closing line: how many frames of each identifier the node gave the transmit line."""
+        self._write(
+            {"tick": tick, "fault": None, "action": SENT_ACTION, "frames": dict(sorted(frames.items()))}
+        )
+
+    def _write(self, record: dict[str, Any]) -> None:
         self.events.append(record)
         if self._file is not None:
             self._file.write(json.dumps(record) + "\n")
@@ -114,8 +135,8 @@ class _Stage:
             and msg.arbitration_id == self.info.frame_id
         )
 
-    def _event(self, call: SendCall, action: str, **details: Any) -> None:
-        self.log.event(call.tick, self.index, self.fault, action, **details)
+    def _event(self, call: SendCall, action: str, msg: can.Message, **details: Any) -> None:
+        self.log.event(call.tick, self.index, self.fault, action, **frame_fields(msg), **details)
 
     def process(self, items: list[can.Message], call: SendCall) -> list[can.Message]:
         out = []
@@ -143,7 +164,7 @@ class _Drop(_Stage):
 
     def apply(self, msg, call, active):
         if active and self.rng.random() < self.rate:
-            self._event(call, "drop")
+            self._event(call, "drop", msg)
             return []
         return [msg]
 
@@ -166,7 +187,7 @@ class _Delay(_Stage):
         out = []
         while self.held and (until is None or self.held[0][0] <= until):
             _due, held_tick, msg = self.held.popleft()
-            self._event(call, "release", held_tick=held_tick)
+            self._event(call, "release", msg, held_tick=held_tick)
             out.append(_copy_with(msg, timestamp=call.timestamp))
         return out
 
@@ -177,13 +198,13 @@ class _Delay(_Stage):
     def apply(self, msg, call, active):
         if active:
             self.held.append((call.tick + self.ticks, call.tick, msg))
-            self._event(call, "hold", due_tick=call.tick + self.ticks)
+            self._event(call, "hold", msg, due_tick=call.tick + self.ticks)
             return []
         return self._release(call, None) + [msg]
 
     def close(self) -> None:
-        for _due, held_tick, _msg in self.held:
-            self.log.event(None, self.index, self.fault, "discard", held_tick=held_tick)
+        for _due, held_tick, msg in self.held:
+            self.log.event(None, self.index, self.fault, "discard", **frame_fields(msg), held_tick=held_tick)
         self.held.clear()
 
 
@@ -204,8 +225,9 @@ class _Corrupt(_Stage):
         )
         for bit in positions:
             data[bit // BITS_PER_BYTE] ^= 1 << (bit % BITS_PER_BYTE)
-        self._event(call, "corrupt", bits=positions)
-        return [_copy_with(msg, data=data)]
+        out = _copy_with(msg, data=data)
+        self._event(call, "corrupt", out, replaced=bytes(msg.data).hex(), bits=positions)
+        return [out]
 
 
 class _Repeat(_Stage):
@@ -217,8 +239,9 @@ class _Repeat(_Stage):
 
     def apply(self, msg, call, active):
         if active and self.last is not None:
-            self._event(call, "repeat")
-            return [_copy_with(msg, data=self.last)]
+            out = _copy_with(msg, data=self.last)
+            self._event(call, "repeat", out, replaced=bytes(msg.data).hex())
+            return [out]
         self.last = bytes(msg.data)
         return [msg]
 
@@ -234,8 +257,9 @@ class _SignalStage(_Stage):
         data = bytearray(msg.data)
         self.field.write(data, raw)
         self.info.reprotect(data)
-        self._event(call, action, raw=raw)
-        return _copy_with(msg, data=data)
+        out = _copy_with(msg, data=data)
+        self._event(call, action, out, replaced=bytes(msg.data).hex(), raw=raw)
+        return out
 
     def apply(self, msg, call, active):
         if len(msg.data) != self.info.length:
@@ -305,7 +329,7 @@ class _Babble(_Stage):
             bitrate_switch=is_fd and call.bitrate_switch,
             timestamp=call.timestamp,
         )
-        self._event(call, "inject", count=count, id=self.fault.params["id"])
+        self._event(call, "inject", frame, count=count)
         return [copy.copy(frame) for _ in range(count)] + items
 
 
@@ -348,6 +372,8 @@ class FaultInserter:
             if fault.kind in STAGES:
                 self.stages.append(STAGES[fault.kind](index, fault, self.log))
         self._by_id = database().by_id
+        #: frames the node handed this transmit line, per identifier (the journal's closing line)
+        self.frames_from_node: dict[int, int] = {}
         #: kill faults of this node: (index, fault), fired once when the tick is reached
         self.kills = [
             (i, f)
@@ -360,6 +386,7 @@ class FaultInserter:
         for index, fault in self.kills:
             if tick is not None and tick >= fault.start_tick:
                 self.log.event(tick, index, fault, "kill")
+                self.log.sent(tick, self.frames_from_node)
                 self.log.close()
                 os.kill(os.getpid(), signal.SIGKILL)
 
@@ -389,6 +416,7 @@ class FaultInserter:
         dropped or held back, or held frames were released with it) is bracketed by group
         markers (:mod:`hil.bus.lockstep`).
         """
+        self.frames_from_node[msg.arbitration_id] = self.frames_from_node.get(msg.arbitration_id, 0) + 1
         tick = self._frame_tick(msg)
         if tick is not None:
             self.tick = tick
@@ -409,7 +437,9 @@ class FaultInserter:
         return items
 
     def close(self) -> None:
-        """The node stops: frames still held are discarded (and logged); the log is closed."""
+        """The node stops: frames still held are discarded (and logged), the frames the node sent
+        counted in the closing line; the log is closed."""
         for stage in self.stages:
             stage.close()
+        self.log.sent(self.tick, self.frames_from_node)
         self.log.close()
