@@ -6,20 +6,30 @@ below turns one kind of evidence into a sentence; a run with no sentence is vali
 * **Deadlines** (realtime): more missed deadlines, or more late commands, than the
   limit (:data:`DEADLINE_MISS_LIMIT_PCT` of the ticks, ``hil run --max-missed-pct``):
   the plant then integrated with commands the ECU computed for another tick.
-* **Lost frames**: any frame the bus dropped for a client (the udsbus hub's counters),
-  and, with no fault inserted, a log that holds fewer (or more) sensor or command frames
-  than the plant and the ECU sent.
-* **Foreign frames**: frames whose identifier is not in the database, frames of wrong
-  length, and, with no fault inserted, E2E CRC errors, repeated or out-of-sequence
-  counters in the log (a second sender of our identifiers shows as these).
+* **Lost frames**: any frame the bus dropped for a client (the udsbus hub's counters).
+* **Every frame of the log accounted for** (:func:`log_reasons`): each frame is either one
+  a fault inserter reports having put on the bus (its journal, :mod:`hil.faults.journal`:
+  a frame it corrupted, repeated, froze, range-forced or added, matched by its bytes) or a
+  frame of the database, of its length and with a valid E2E CRC, that a node sent; per
+  identifier the nodes' frames in the log are as many as the nodes sent less those the
+  inserters took off the bus, and every frame an inserter reports having sent is in the
+  log. Without faults the nodes' own counts (sensor frames, commands) are the record;
+  with faults every node sends through a transmit line whose journal counts its frames
+  (a killed node's too), and the nodes' counts must agree with it. Anything else is a
+  foreign frame (an identifier not in the database, a frame of the wrong length, an E2E
+  CRC error, a frame more or less than sent: a second sender of our identifiers shows as
+  these), and so are repeated, out-of-sequence or lost E2E counters of a message no
+  inserted fault acted on.
 * **Errors with no fault inserted**: the ECU's receive error counters (CRC, counter,
   timeout, lost, stale, range, length), the ECU leaving RUN for DEGRADED or FAILSAFE,
   commands the plant rejected, the damper driver's fail-safe.
 * **Non-finite states**: a NaN or infinite value in the truth trace (tick and output named).
 
-With faults inserted the errors they are meant to cause are the point of the run, so the
-checks that a fault explains are left out and the fault table reports them instead;
-lost frames on the bus and non-finite states are never explained by a fault.
+With faults inserted the errors they are meant to cause in the nodes are the point of the
+run, so the nodes' error counters, states and fail-safes are left out when a fault acted
+(its journal says so) and the fault table reports them instead; the frames on the bus are
+always accounted for, and lost frames on the bus and non-finite states are never explained
+by a fault.
 """
 
 from __future__ import annotations
