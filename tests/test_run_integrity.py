@@ -383,15 +383,19 @@ def test_bus_drops_name_the_client():
     assert validity.bus_drop_reasons(None) == []
 
 
-def test_node_errors_count_only_without_faults():
+def test_node_errors_count_unless_a_fault_acted():
     ecu = dict(CLEAN_ECU, crc_err_count=2)
     plant = dict(CLEAN_PLANT, driver={"fail_safe_entries": 1, "ticks_in_fail_safe": 12})
-    reasons = validity.node_reasons(plant, [ecu], [1, 2, 1], faults=False)
+    from hil.faults.journal import LineAccount
+
+    reasons = validity.node_reasons(plant, [ecu], [1, 2, 1], account=None)
     assert any("crc_err_count 2" in r for r in reasons)
     assert any("DEGRADED" in r for r in reasons)
     assert any("fail-safe current 1 times (12 ticks)" in r for r in reasons)
-    assert validity.node_reasons(plant, [ecu], [1, 2, 1], faults=True) == []
-    assert validity.node_reasons(CLEAN_PLANT, [CLEAN_ECU], [0, 1], faults=False) == []
+    assert validity.node_reasons(plant, [ecu], [1, 2, 1], account=LineAccount(inserted={0})) == []
+    # faults given, but none acted (its window held no frame of its message): nothing to explain them
+    assert validity.node_reasons(plant, [ecu], [1, 2, 1], account=LineAccount()) == reasons
+    assert validity.node_reasons(CLEAN_PLANT, [CLEAN_ECU], [0, 1], account=None) == []
 
 
 def test_non_finite_states_name_the_tick_and_the_output():

@@ -291,9 +291,16 @@ def log_reasons(report, frames, *, sent: dict[int, int], account: LineAccount | 
     return reasons
 
 
-def node_reasons(plant: dict, ecu_runs: list[dict], ecu_states: list[int], *, faults: bool) -> list[str]:
-    """Errors the nodes counted in a run without faults."""
-    if faults:
+def faults_acted(account: LineAccount | None) -> bool:
+    """Whether a fault acted in the run: its journals record a frame it acted on, or a kill."""
+    return account is not None and bool(account.inserted)
+
+
+def node_reasons(
+    plant: dict, ecu_runs: list[dict], ecu_states: list[int], *, account: LineAccount | None
+) -> list[str]:
+    """Errors the nodes counted in a run in which no fault acted (``account``: the journals)."""
+    if faults_acted(account):
         return []
     reasons = []
     for i, ecu in enumerate(ecu_runs):

@@ -419,15 +419,14 @@ def scenario_validity(
         if faults
         else "the log's E2E and frame counts against the senders'"
     )
-    inserted = account is not None and bool(account.inserted)
-    if not inserted:
+    if not validity.faults_acted(account):
         checked.append("the nodes' error counters, ECU states and damper fail-safe")
     if log_report is None:
         reasons.append(f"the log cannot be checked: {log_error}")
     else:
         reasons += validity.log_reasons(log_report, log_frames, sent=sent, account=account)
     states = validity.ecu_states(paths["ecu_events"])
-    reasons += validity.node_reasons(plant, ecu_runs, states, faults=inserted)
+    reasons += validity.node_reasons(plant, ecu_runs, states, account=account)
     checked.append("the plant's damper and the ECU's calibration against the run's model")
     reasons += validity.calibration_reasons(ecu_runs, semi.model, plant.get("damper"))
     checked.append("finite states")
