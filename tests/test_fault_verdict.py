@@ -159,6 +159,33 @@ def test_the_same_fault_run_without_an_intruder_is_valid(bus_dir, tmp_path, shor
     assert journal.removed == {messages.PLANT_STATUS_FRAME_ID: 1} and journal.inserted == {0}
 
 
+#: Faults on both nodes' lines, an ECU killed and restarted among them (as tests/test_replay.py).
+MIXED = (
+    "kill:ECU@150,restart=20",
+    "delay:ECU_DAMPER_CMD@100-104,ticks=2",
+    "drop:PLANT_SENSORS@60-62",
+    "repeat:ECU_DAMPER_CMD@300-302",
+    "corrupt:PLANT_SENSORS@320-321",
+    "babble@400-410,rate=2000",
+)
+
+
+def test_a_run_with_a_restarted_ecu_accounts_for_every_frame(bus_dir, tmp_path, short_toml):
+    args = [a for spec in MIXED for a in ("--fault", spec)]
+    proc = _hil_run("--scenario", short_toml, "--out", tmp_path / "o", *args)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    run = tmp_path / "o" / "short"
+    killed, restarted = read_journal(run / "ecu_faults.jsonl"), read_journal(run / "ecu_faults_restart.jsonl")
+    assert killed.killed_nodes == {"ECU"} and not restarted.killed_nodes
+    # the restarted ECU's commands are its own: both lines' counts make up the log's
+    commands = sum(
+        f.arbitration_id == messages.ECU_DAMPER_CMD_FRAME_ID for f in read_candump_log(run / "can.log")
+    )
+    cmd = messages.ECU_DAMPER_CMD_FRAME_ID
+    assert killed.sent[cmd] + restarted.sent[cmd] == commands
+    assert killed.sent[cmd] == 150 and restarted.sent[cmd] == 1001 - 170
+
+
 # --- the reconciliation, frame by frame -----------------------------------------------------------
 
 
