@@ -1,4 +1,5 @@
-"""Fault insertion between the nodes: fault specs, the ``faultbus`` interface, the orchestrator's env.
+"""Fault insertion between the nodes: fault specs, the ``faultbus`` interface, the orchestrator's env,
+and reading back what the inserters did (``hil.faults.journal``).
 
 May import: :mod:`hil.bus`, ``firmware_py``, python-can, cantools. Not :mod:`hil.control`
 or :mod:`hil.logs` (its siblings) nor anything above.
