@@ -111,6 +111,8 @@ class Intruder(threading.Thread):
             )
         )
         self.sent = data
+        while not self.stop.is_set():  # and goes on reading, as a bus client does (the hub drops for
+            self.bus.recv(timeout=0.05)  # a client that does not, and the verdict says so)
 
     def close(self) -> None:
         self.stop.set()
@@ -125,13 +127,13 @@ def short_toml(tmp_path) -> Path:
     return path
 
 
-def test_a_valid_command_from_a_third_sender_makes_a_fault_run_not_valid(bus_dir, tmp_path, short_toml):
+@pytest.mark.parametrize("faults", [("--fault", FILED_FAULT), ()], ids=["fault", "no-fault"])
+def test_a_valid_command_from_a_third_sender_makes_the_run_not_valid(bus_dir, tmp_path, short_toml, faults):
+    """The same check with and without faults: one home for the frame counts."""
     intruder = Intruder("vcan7")
     intruder.start()
     try:
-        proc = _hil_run(
-            "--scenario", short_toml, "--out", tmp_path / "o", "--channel", "vcan7", "--fault", FILED_FAULT
-        )
+        proc = _hil_run("--scenario", short_toml, "--out", tmp_path / "o", "--channel", "vcan7", *faults)
     finally:
         intruder.close()
     assert intruder.sent is not None, "the intruder never saw the run"
