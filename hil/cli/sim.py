@@ -10,12 +10,10 @@ from hil.analysis import report
 from hil.analysis.describe import describe
 from hil.analysis.sensitivity import VARIANTS, sensitivity
 from hil.control.family import CONTROLLERS as FAMILY
-from hil.control.reference import PassiveController, SkyhookReference
 from hil.errors import CliError
 from hil.progress import Progress
-from hil.sim.mil import run_mil
+from hil.sim.runs import PASSIVE, controller_for, run_damper, simulate
 from plant.models import PAPER
-from plant.mr_damper import MRDamper
 from plant.scenario import BUILTIN_SCENARIOS, load_scenario
 from plant.vehicle import DEFAULT_SUBSTEPS
 
@@ -135,18 +133,6 @@ def canonical_command(args) -> str:
     return " ".join(shlex.quote(w) for w in words)
 
 
-class _Dampers:
-    """One :class:`~plant.mr_damper.MRDamper` per damper design of the run's models."""
-
-    def __init__(self) -> None:
-        self._by_design: dict = {}
-
-    def of(self, model):
-        if model.damper not in self._by_design:
-            self._by_design[model.damper] = MRDamper.from_design(model.damper)
-        return self._by_design[model.damper]
-
-
 def _firmware_calibration(model) -> str:
     """The committed firmware calibration of ``model``'s damper (refused for a custom damper)."""
     from hil.sim.sil import SilError, calibration_for  # imported when used
@@ -164,9 +150,7 @@ def _semi_controller(controller: str, damper, model):
         from hil.sim.sil import FirmwareController  # imported when used
 
         return FirmwareController(calibration=_firmware_calibration(model))
-    if controller in FAMILY:
-        return FAMILY[controller](damper.characteristic_curves())
-    return SkyhookReference(damper.characteristic_curves())
+    return controller_for(controller, model)
 
 
 def _steps(args, model) -> int:
@@ -177,26 +161,28 @@ def _steps(args, model) -> int:
     return steps
 
 
-def _scenario(args, sc, model, dampers, out_dir: Path, command: str, bar) -> dict:
-    """Passive and semi-active runs of one scenario and everything beside them: its summary block."""
-    damper = dampers.of(model)
+def _scenario(args, sc, model, out_dir: Path, command: str, bar) -> dict:
+    """Passive and semi-active runs of one scenario and everything beside them: its summary block.
+
+    Every run is built by :mod:`hil.sim.runs`, as a ``hil sweep`` row is."""
+    damper = run_damper(model)
     semi_ctrl = _semi_controller(args.controller, damper, model)
-    passive = run_mil(sc, PassiveController(), n_substeps=args.substeps, model=model)
-    semi = run_mil(sc, semi_ctrl, damper=damper, n_substeps=args.substeps, model=model)
+    passive = simulate(sc, controller_for(PASSIVE, model), n_substeps=args.substeps, model=model)
+    semi = simulate(sc, semi_ctrl, n_substeps=args.substeps, model=model)
     bar.update(2)
     block = report.scenario_summary(passive, semi, damper)
     if args.controller == "firmware":
-        ref_ctrl = SkyhookReference(damper.characteristic_curves())
-        ref = run_mil(sc, ref_ctrl, damper=damper, n_substeps=args.substeps, model=model)
+        ref_ctrl = controller_for("reference", model)
+        ref = simulate(sc, ref_ctrl, n_substeps=args.substeps, model=model)
         block["reference_comparison"] = report.reference_comparison(
             block, report.scenario_summary(passive, ref)
         )
         bar.update()
     if semi.model.name != "paper":  # the paper model beside it: its own damper and map, same road
-        paper = dampers.of(PAPER)
+        paper = run_damper(PAPER)
         paper_ctrl = _semi_controller(args.controller, paper, PAPER)
-        paper_passive = run_mil(sc, PassiveController(), n_substeps=args.substeps, model=PAPER)
-        paper_semi = run_mil(sc, paper_ctrl, damper=paper, n_substeps=args.substeps, model=PAPER)
+        paper_passive = simulate(sc, controller_for(PASSIVE, PAPER), n_substeps=args.substeps, model=PAPER)
+        paper_semi = simulate(sc, paper_ctrl, n_substeps=args.substeps, model=PAPER)
         block["paper_model"] = report.scenario_summary(paper_passive, paper_semi)["improvement_pct"]
         bar.update(2)
     block["description"] = describe(sc)
@@ -224,15 +210,14 @@ def _do_sim(args) -> int:
     if args.controller == "firmware":
         for model in models.values():
             _firmware_calibration(model)  # a custom damper has none: refused before any run
-    dampers = _Dampers()
-    first = dampers.of(next(iter(models.values())))
+    first = run_damper(next(iter(models.values())))
     summary = report.new_summary(command, args.controller, args.substeps, first.coil_time_constant_s)
     total = sum(_steps(args, models[sc.name]) for sc in scenarios)
     with Progress(total, "hil sim", quiet=args.quiet) as bar:
         for sc in scenarios:
             bar.set_description(f"hil sim {sc.name}")
             t0 = time.perf_counter()
-            block = _scenario(args, sc, models[sc.name], dampers, out_dir, command, bar)
+            block = _scenario(args, sc, models[sc.name], out_dir, command, bar)
             summary["scenarios"][sc.name] = block
             imp = block["improvement_pct"]
             bar.write(

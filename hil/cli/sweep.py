@@ -183,14 +183,24 @@ def scheduler_address(option: str | None) -> str | None:
 
 
 def local_executor(workers: int) -> ProcessPoolExecutor:
-    """A pool of ``workers`` processes from a fork server, each compiling the kernels when it starts."""
+    """A pool of ``workers`` processes from a fork server, each compiling the kernels when it starts.
+
+    Killed (SIGTERM, SIGKILL), this process takes the pool with it: the fork server and the
+    workers die with their parent (:func:`hil.sweep.runner.die_with_parent`), and the resource
+    tracker ends when the last of them has.
+    """
     import multiprocessing
 
-    from hil.sweep.runner import pool_worker_start
+    from hil.sweep.runner import POOL_OWNER_ENV, pool_worker_start
 
+    # no process of the pool outlives this one, however it ends: the fork server (this
+    # process's child) and each worker (the fork server's) die with their parent
+    os.environ[POOL_OWNER_ENV] = str(os.getpid())
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["hil.sweep.runner"])
-    return ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=pool_worker_start)
+    return ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=pool_worker_start, initargs=(os.getpid(),)
+    )
 
 
 def dask_client(address: str):

@@ -5,9 +5,9 @@ so that a process pool and a Dask cluster run the same code. It never raises: a 
 run, fails, or whose state goes non-finite comes back with ``valid = False``, its ``status`` and
 its ``reason``, and no metric (every metric column empty), so it is never counted as a result.
 
-Every simulation of a sweep goes through :func:`simulate` (today
-:func:`hil.sim.compiled.run_auto`, the compiled closed loop); that is the one place to change
-how a run is simulated.
+A row is the run ``hil sim`` makes with the same settings: both build it through
+:mod:`hil.sim.runs` (the model's own damper, the controller on its map, the simulation: the
+compiled closed loop); that is the one place to change how a run is built.
 
 The numba kernels compile once per process: a process pool's workers call :func:`warm_up` when
 they start (``initializer``), a Dask cluster's workers once through ``Client.run``; every run
@@ -21,6 +21,7 @@ import hashlib
 import importlib
 import importlib.metadata
 import math
+import os
 import platform
 import signal
 import sys
@@ -38,10 +39,8 @@ else:  # pragma: no cover
 
 from hil.analysis.ride import ride_metrics
 from hil.analysis.validity import non_finite_reasons
-from hil.control.family import CONTROLLERS
-from hil.control.reference import PassiveController, SkyhookReference
-from hil.sim.compiled import run_auto
 from hil.sim.mil import RunResult
+from hil.sim.runs import controller_for, run_damper, simulate
 from hil.sweep.spec import (
     AXIS_ORDER,
     BUILTIN_SCENARIOS,
@@ -100,16 +99,6 @@ REASON_MAX_CHARS = 300
 WARM_UP_DURATION_S = 0.01
 
 
-@functools.cache
-def _damper() -> MRDamper:
-    return MRDamper.from_design()
-
-
-@functools.cache
-def _damper_map():
-    return _damper().characteristic_curves()
-
-
 def _road_data(case: Case) -> dict:
     """The scenario's TOML data for the row's road, its speed, duration and model set from the row."""
     p = case.params
@@ -129,15 +118,9 @@ def _road_data(case: Case) -> dict:
     return data
 
 
-def build_controller(name: str, gains: dict, damper_map):
-    """The row's controller: a family law from ``CONTROLLERS`` (with its gains) or the OE car."""
-    if name == PASSIVE_OE:
-        return PassiveController()
-    if name == "skyhook_modified" and gains:  # the registry's factory takes the map alone
-        controller = SkyhookReference(damper_map, **gains)
-        controller.name = name
-        return controller
-    return CONTROLLERS[name](damper_map, **gains)
+def build_controller(name: str, gains: dict, model):
+    """The row's controller on ``model``'s damper map: :func:`hil.sim.runs.controller_for`."""
+    return controller_for(name, model, gains)
 
 
 def check_row(case: Case) -> None:
@@ -150,14 +133,6 @@ def check_row(case: Case) -> None:
     for column, value in p.items():
         if column.startswith(GAIN_PREFIX) and value is not None:
             check_gain_value(known[column[len(GAIN_PREFIX) :]], value, column)
-
-
-def simulate(scenario, controller, *, params, damper, model, n_substeps) -> RunResult:
-    """The one function through which a sweep runs the plant: the compiled closed loop
-    (:func:`hil.sim.compiled.run_auto`, equal to ``run_mil`` to the bit at a whole number of
-    sub-steps) for every controller it compiles, ``run_mil`` for the rest; ``n_substeps``
-    ``"fast"`` is the compiled loop's adaptive setting (``docs/model.md``, "The compiled loop")."""
-    return run_auto(scenario, controller, params=params, damper=damper, n_substeps=n_substeps, model=model)
 
 
 def _finite_or_none(x) -> float | None:
@@ -223,21 +198,14 @@ def run_case(case: Case) -> dict:
         check_row(case)
         scenario = scenario_from_dict(_road_data(case), source=f"<sweep row {case.index}>")
         params = PAPER_PARAMS.replace(**{name: p[name] for name in VEHICLE_AXES})
-        semi_active = p["controller"] != PASSIVE_OE
-        controller = build_controller(p["controller"], case.gains, _damper_map())
+        model = get_model(p["model"])
+        controller = build_controller(p["controller"], case.gains, model)
     except (SweepError, ScenarioError, ValueError, TypeError) as exc:
         return _not_a_result(STATUS_INVALID, str(exc))
-    damper = _damper() if semi_active else None
+    damper = run_damper(model) if controller.semi_active else None
     try:
         with np.errstate(all="ignore"):  # a diverging run is caught below, by its trace
-            run = simulate(
-                scenario,
-                controller,
-                params=params,
-                damper=damper,
-                model=get_model(p["model"]),
-                n_substeps=p["n_substeps"],
-            )
+            run = simulate(scenario, controller, params=params, model=model, n_substeps=p["n_substeps"])
     except Exception as exc:  # noqa: BLE001 -- any failure of a run is that row's result
         return _not_a_result(STATUS_FAILED, f"{type(exc).__name__}: {exc}")
     reasons = non_finite_reasons(run.trace, "plant")
@@ -251,30 +219,71 @@ def run_case(case: Case) -> dict:
     return {**metrics, "valid": True, "status": STATUS_OK, "reason": ""}
 
 
-def pool_worker_start() -> None:
-    """A local pool's worker: Ctrl-C is the command's to handle (it stops the pool), then :func:`warm_up`."""
+#: Environment variable naming the process that starts a local pool (``hil sweep``): the pool's
+#: fork server, whose parent that process is, ends with it (:func:`die_with_parent`).
+POOL_OWNER_ENV = "HIL_SWEEP_POOL_OWNER"
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent() -> bool:
+    """Have the kernel kill this process (SIGKILL) when its parent ends, however the parent ends
+    (Linux ``prctl(PR_SET_PDEATHSIG)``; elsewhere nothing is done and False is returned)."""
+    if not sys.platform.startswith("linux"):  # pragma: no cover
+        return False
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) != 0:  # pragma: no cover
+        return False
+    return True
+
+
+def _owner_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - alive, another user's
+        return True
+    return True
+
+
+def _guard_fork_server() -> None:
+    """In the fork server of ``hil sweep``'s pool (which preloads this module), die with the command.
+
+    The fork server's parent is the command (:data:`POOL_OWNER_ENV`); a killed command would leave
+    it, the resource tracker and the idle workers running for ever."""
+    owner = os.environ.get(POOL_OWNER_ENV, "")
+    if owner.isdigit() and os.getppid() == int(owner):
+        die_with_parent()
+        if not _owner_alive(int(owner)):  # it ended before the request took effect
+            os._exit(1)
+
+
+_guard_fork_server()
+
+
+def pool_worker_start(owner_pid: int | None = None) -> None:
+    """A local pool's worker: it dies with its parent, the fork server (which dies with
+    ``owner_pid``, the command); Ctrl-C is the command's to handle (it stops the pool); then
+    :func:`warm_up`."""
+    die_with_parent()
+    if owner_pid is not None and not _owner_alive(owner_pid):
+        os._exit(1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     warm_up()
 
 
 def warm_up() -> None:
     """Compile the plant's kernels in this process: a short passive and semi-active run per model."""
-    damper = _damper()
     for model in ("paper", "vehicle"):
         sc = scenario_from_dict(
             {"name": "warm_up", "duration_s": WARM_UP_DURATION_S, "speed_kmh": 20.0, "model": model}
         )
-        for controller in (PassiveController(), build_controller("skyhook_modified", {}, _damper_map())):
-            semi = controller.semi_active
-            run = simulate(
-                sc,
-                controller,
-                params=PAPER_PARAMS,
-                damper=damper if semi else None,
-                model=get_model(model),
-                n_substeps=8,
-            )
-            measure(run, PAPER_PARAMS, damper if semi else None)
+        for name in (PASSIVE_OE, "skyhook_modified"):
+            controller = build_controller(name, {}, model)
+            run = simulate(sc, controller, params=PAPER_PARAMS, model=model, n_substeps=8)
+            measure(run, PAPER_PARAMS, run_damper(model) if controller.semi_active else None)
 
 
 #: Source whose code decides a run's floats: the plant and the host layers a sweep runs (the

@@ -48,7 +48,6 @@ field.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import itertools
 import json
@@ -280,21 +279,15 @@ def check_gain_value(gain: Gain, value, where: str) -> float:
     return value
 
 
-@functools.cache
-def _damper_map():
-    from plant.mr_damper import MRDamper
-
-    return MRDamper.from_design().characteristic_curves()
-
-
-def gain_default(gain: Gain) -> float:
+def gain_default(gain: Gain, model: str = DEFAULT_MODEL) -> float:
     """The value a controller takes for a gain not given: its constant, or ``C_MAX`` / ``C_MIN`` of
-    the designed damper's map."""
+    the map of ``model``'s damper (the one the row's controller is built on)."""
     if gain.default is not None:
         return gain.default
     from hil.control.family import map_c_max_nspm, map_c_min_nspm
+    from hil.sim.runs import run_damper_map
 
-    return (map_c_max_nspm if gain.keyword == "c_max" else map_c_min_nspm)(_damper_map())
+    return (map_c_max_nspm if gain.keyword == "c_max" else map_c_min_nspm)(run_damper_map(model))
 
 
 # --- axes -------------------------------------------------------------------------------------
@@ -525,7 +518,7 @@ def sweep_from_dict(data: dict, base: Path = Path(".")) -> Sweep:
             g = col[len(GAIN_PREFIX) :]
             row[col] = None
             if g in ctl_gains:
-                row[col] = gains.get(g, gain_default(ctl_gains[g]))
+                row[col] = gains.get(g, gain_default(ctl_gains[g], row["model"]))
         return row
 
     rows: list[tuple[dict, dict]] = []

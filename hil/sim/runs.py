@@ -1,0 +1,90 @@
+"""The one path from a run's settings to its result, shared by ``hil sim`` and every row of ``hil sweep``.
+
+A run is a scenario, a controller by name (with its gains), a plant model, vehicle parameters
+and the sub-steps. :func:`run_damper` is the semi-active car's damper: the model's own design
+(:func:`plant.models.damper_for`: the paper's 26.4 ohm coil for ``paper``, the damper designed
+for the 12 V driver for ``vehicle``), built once per process and design. :func:`controller_for`
+builds the controller on that damper's map, :func:`simulate` runs it. A sweep row and
+``hil sim`` with the same settings go through these three functions and so make the same run.
+"""
+
+from __future__ import annotations
+
+import functools
+
+from hil.control.family import CONTROLLERS
+from hil.control.reference import PassiveController, SkyhookReference
+from hil.sim.compiled import run_auto
+from hil.sim.mil import RunResult
+from plant.models import ModelConfig, damper_for, get_model
+from plant.params import PAPER_PARAMS, VehicleParams
+
+#: The OE-damper car, beside the family's laws.
+PASSIVE = "passive"
+#: The paper's modified skyhook: ``hil sim --controller reference``, a sweep's ``skyhook_modified``.
+SKYHOOK_NAMES = ("reference", "skyhook_modified")
+
+
+@functools.cache
+def _damper_of_design(design):
+    return damper_for(ModelConfig("design", damper=design))
+
+
+def run_damper(model: ModelConfig | str | None):
+    """The :class:`~plant.mr_damper.MRDamper` of ``model``'s design (:func:`plant.models.damper_for`),
+    one per design and process (it is never changed by a run)."""
+    return _damper_of_design(get_model(model).damper)
+
+
+@functools.cache
+def _map_of_design(design):
+    return _damper_of_design(design).characteristic_curves()
+
+
+def run_damper_map(model: ModelConfig | str | None):
+    """The characteristic curves of :func:`run_damper`, the map a controller is built on."""
+    return _map_of_design(get_model(model).damper)
+
+
+def controller_for(name: str, model: ModelConfig | str | None, gains: dict | None = None):
+    """The controller called ``name`` on ``model``'s damper map, with ``gains`` (constructor keywords).
+
+    ``passive``: the OE car; ``reference`` or ``skyhook_modified``: the paper's modified skyhook
+    (:class:`~hil.control.reference.SkyhookReference`); else a law of
+    :data:`hil.control.family.CONTROLLERS`.
+    """
+    gains = dict(gains or {})
+    if name == PASSIVE:
+        if gains:
+            raise ValueError("passive: the OE car has no gains")
+        return PassiveController()
+    damper_map = run_damper_map(model)
+    if name in SKYHOOK_NAMES:
+        controller = SkyhookReference(damper_map, **gains)
+        if name == "skyhook_modified":
+            controller.name = name
+        return controller
+    if name not in CONTROLLERS:
+        raise ValueError(
+            f"controller: {name!r} is not {PASSIVE}, one of {', '.join(SKYHOOK_NAMES)} or a family law"
+        )
+    return CONTROLLERS[name](damper_map, **gains)
+
+
+def simulate(
+    scenario,
+    controller,
+    *,
+    model: ModelConfig | str | None,
+    params: VehicleParams = PAPER_PARAMS,
+    n_substeps,
+) -> RunResult:
+    """Run ``controller`` over ``scenario`` on ``model`` (its damper: :func:`run_damper`).
+
+    The compiled closed loop (:func:`hil.sim.compiled.run_auto`, equal to ``run_mil`` to the
+    bit at a whole number of sub-steps) for every controller it compiles, ``run_mil`` for the
+    rest; ``n_substeps`` ``"fast"`` is the compiled loop's adaptive setting.
+    """
+    model = get_model(model)
+    damper = run_damper(model) if controller.semi_active else None
+    return run_auto(scenario, controller, params=params, damper=damper, n_substeps=n_substeps, model=model)
