@@ -151,6 +151,14 @@ def add_subparser(subparsers) -> None:
         "without it, dask's scheduler-address configuration is used when set (default: neither, "
         "a local process pool)",
     )
+    parser.add_argument(
+        "--worker-wait",
+        type=float,
+        default=NO_WORKER_GRACE_S,
+        metavar="S",
+        help="with --scheduler: end the sweep (its finished runs kept) when the cluster has had no "
+        f"worker for S seconds (default {NO_WORKER_GRACE_S:g})",
+    )
     again = parser.add_mutually_exclusive_group()
     again.add_argument(
         "--restart", action="store_true", help="discard the results of another sweep found in DIR"
@@ -203,14 +211,55 @@ def local_executor(workers: int) -> ProcessPoolExecutor:
     )
 
 
+#: Schemes of a scheduler address (dask's comms over TCP); ``inproc`` names a scheduler in this
+#: very process, ``ucx`` needs UCX: neither can be a sweep's cluster.
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss")
+#: How long connecting to the scheduler may take (s): a scheduler that is there answers in
+#: milliseconds, even across a site.
+CONNECT_TIMEOUT_S = 5.0
+#: How long a cluster may have no worker at all before the sweep gives up (s): long enough for
+#: a worker to be restarted by its nanny.
+NO_WORKER_GRACE_S = 15.0
+
+
+def check_scheduler_address(address: str) -> tuple[str, str, int]:
+    """``(scheme, host, port)`` of ``--scheduler``'s ``address`` (``host:port`` alone is TCP, as for
+    dask), or a one-line :class:`CliError`."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    where = f"--scheduler {address!r}"
+    text = address.strip()
+    if "://" not in text:
+        text = f"tcp://{text}"
+    scheme, location = parse_address(text, strict=False)
+    if scheme not in SCHEDULER_SCHEMES:
+        raise CliError(f"{where}: unsupported scheme {scheme!r} (schemes: {', '.join(SCHEDULER_SCHEMES)})")
+    try:
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise CliError(f"{where}: not a scheme://host:port address ({exc})") from None
+    if not host or not 1 <= port <= 65535 or any(c.isspace() or c in "/?#@" for c in host):
+        raise CliError(f"{where}: not a scheme://host:port address (host {host!r}, port {port})")
+    return scheme, host, port
+
+
 def dask_client(address: str):
     """A client of the scheduler at ``address``, its workers checked to compute what this process would."""
+    import socket
+
     from distributed import Client
 
     from hil.sweep.runner import fingerprint, warm_up
 
+    scheme, host, port = check_scheduler_address(address)
+    address = f"{scheme}://{host if ':' not in host else f'[{host}]'}:{port}"
+    try:  # a refused or unreachable address is told at once, not after the client's retries
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        reason = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise CliError(f"--scheduler {address}: cannot connect ({reason})") from None
     try:
-        client = Client(address, timeout="20s")
+        client = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
     except (OSError, TimeoutError) as exc:
         raise CliError(f"--scheduler {address}: cannot connect ({exc})") from None
     try:
@@ -242,11 +291,11 @@ def canonical_command(args) -> str:
 
 def _do_sweep(args) -> int:
     from hil.sweep import spec
-    from hil.sweep.runner import STATUS_OK, fingerprint
-    from hil.sweep.table import RunStore, write_table
 
     if args.workers is not None and args.workers < 1:
         raise CliError(f"--workers: must be >= 1, got {args.workers}")
+    if not 0.0 < args.worker_wait <= 86400.0:  # NaN too
+        raise CliError(f"--worker-wait: must be > 0 and at most a day (86400 s), got {args.worker_wait:g}")
     overrides = dict(spec.parse_override(p) for p in args.param)
     gains: dict[str, dict] = {}
     for text in args.gain:
@@ -263,6 +312,19 @@ def _do_sweep(args) -> int:
     if address and args.workers is not None:
         origin = "--scheduler" if args.scheduler else "dask's scheduler-address configuration"
         raise CliError(f"--workers: {origin} names a Dask cluster ({address}), whose workers are its own")
+    client = dask_client(address) if address else None  # before anything is written
+    try:
+        return _sweep_in(args, sweep, client)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _sweep_in(args, sweep, client) -> int:
+    """The sweep in its output directory, on ``client``'s cluster or (None) a local pool."""
+    from hil.sweep.runner import STATUS_OK, fingerprint
+    from hil.sweep.table import RunStore, write_table
+
     with SweepDir(args.out, sweep.definition_sha256, sweep.name, args.restart, args.reuse) as out:
         out.record(finished=False)
         for name in ("sweep.csv", "sweep.parquet", *(p.name for p in out.path.glob("*.png"))):
@@ -288,7 +350,7 @@ def _do_sweep(args) -> int:
         lost: list[str] = []
         computed = 0
         if n_todo:
-            computed = _run(args, address, sweep.name, todo, n_todo, store, results, lost)
+            computed = _run(args, client, sweep.name, todo, n_todo, store, results, lost)
         rows = write_table(out.path, sweep, results)
         figures = []
         if not args.no_figures:
@@ -319,17 +381,52 @@ def _do_sweep(args) -> int:
     return 0
 
 
-def _run(args, address, name, todo, n_todo, store, results, lost) -> int:
+class _WorkerWatch:
+    """Called while no run finishes: a cluster without a worker for ``--worker-wait`` seconds
+    (:data:`NO_WORKER_GRACE_S`) ends the sweep (its tasks would wait for ever), the finished runs kept."""
+
+    def __init__(self, client, address: str, store, n_todo: int, grace_s: float) -> None:
+        self.client = client
+        self.grace_s = grace_s
+        self.address = address
+        self.store = store
+        self.n_todo = n_todo
+        self.since: float | None = None
+
+    def __call__(self) -> None:
+        import time
+
+        try:
+            workers = self.client.nthreads()
+        except Exception as exc:  # noqa: BLE001 -- the scheduler itself is gone
+            raise RunFailed(f"lost the scheduler ({type(exc).__name__}: {exc}){self._kept()}") from None
+        if workers:
+            self.since = None
+            return
+        now = time.monotonic()
+        if self.since is None:
+            self.since = now
+        elif now - self.since >= self.grace_s:
+            raise RunFailed(f"the cluster has had no worker for {self.grace_s:g} s{self._kept()}")
+
+    def _kept(self) -> str:
+        return (
+            f" (--scheduler {self.address}); {self.store.saved} of {self.n_todo} runs done and kept, "
+            "run the same command again to resume"
+        )
+
+
+def _run(args, client, name, todo, n_todo, store, results, lost) -> int:
     """Run the rows not finished, saving each as it finishes; returns how many ran."""
     from tqdm import tqdm
 
     from hil.sweep.runner import run_cases
 
     quiet = args.quiet or not sys.stderr.isatty()
-    client = None
-    if address:
-        client = dask_client(address)
+    watch = None
+    if client is not None:
         executor = client.get_executor(pure=False)  # one task per run id already
+        watch = _WorkerWatch(client, client.scheduler.address, store, n_todo, args.worker_wait)
     else:
         executor = local_executor(min(args.workers or _cores(), n_todo))
 
@@ -343,9 +440,7 @@ def _run(args, address, name, todo, n_todo, store, results, lost) -> int:
 
     try:
         with tqdm(total=n_todo, unit="run", desc=name, disable=quiet, file=sys.stderr) as bar:
-            return run_cases(todo, executor, on_result)
+            return run_cases(todo, executor, on_result, watch=watch)
     finally:
-        if client is not None:
-            client.close()
-        else:
+        if client is None:
             executor.shutdown(wait=True, cancel_futures=True)

@@ -26,7 +26,7 @@ import platform
 import signal
 import sys
 from collections.abc import Callable
-from concurrent.futures import Executor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, wait
 from importlib import resources
 from pathlib import Path
 
@@ -326,26 +326,35 @@ def run_cases(
     executor: Executor,
     on_result: Callable[[Case, dict, bool], None],
     task: Callable[[Case], dict] = run_case,
+    watch: Callable[[], None] | None = None,
+    poll_s: float = 1.0,
 ) -> int:
     """Run every case on ``executor`` and call ``on_result(case, result, kept)`` as each finishes.
 
     Cases of one run id run once. ``kept`` is False for a task whose future failed (a worker
     process lost, the task not sent): its row is ``failed`` with the error, which says nothing
     about the row itself, so it is not kept for resuming and the next run tries it again.
-    Returns the number of tasks run.
+    ``watch`` is called every ``poll_s`` seconds in which no task finished: it raises to give up
+    (a cluster left without workers), the unfinished tasks cancelled. Returns the number of
+    tasks run.
     """
     unique: dict[str, Case] = {}
     for case in cases:
         unique.setdefault(case.run_id, case)
     futures = {executor.submit(task, case): case for case in unique.values()}
+    pending = set(futures)
     try:
-        for future in as_completed(futures):
-            case = futures[future]
-            try:
-                result, kept = future.result(), True
-            except Exception as exc:  # noqa: BLE001 -- the task itself never raises: the worker failed
-                result, kept = _not_a_result(STATUS_FAILED, f"worker: {type(exc).__name__}: {exc}"), False
-            on_result(case, result, kept)
+        while pending:
+            done, pending = wait(pending, timeout=poll_s, return_when=FIRST_COMPLETED)
+            for future in done:
+                case = futures[future]
+                try:
+                    result, kept = future.result(), True
+                except Exception as exc:  # noqa: BLE001 -- the task itself never raises: the worker failed
+                    result, kept = _not_a_result(STATUS_FAILED, f"worker: {type(exc).__name__}: {exc}"), False
+                on_result(case, result, kept)
+            if not done and watch is not None:
+                watch()
     finally:
         for future in futures:
             future.cancel()

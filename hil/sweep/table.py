@@ -54,6 +54,8 @@ class RunStore:
     def __init__(self, out_dir: Path, engine: dict) -> None:
         self.path = Path(out_dir) / RUNS_DIR
         self.engine = engine
+        self.saved = 0
+        """Runs saved by this store (this command's finished runs)."""
 
     def _file(self, run_id: str) -> Path:
         return self.path / f"{run_id}.json"
@@ -87,6 +89,7 @@ class RunStore:
             allow_nan=False,
         )
         write_atomic(self._file(case.run_id), text + "\n")
+        self.saved += 1
 
 
 def table_columns(sweep: Sweep) -> tuple[str, ...]:

@@ -1,0 +1,132 @@
+"""``hil sweep`` on a Dask cluster that fails: no worker left, no scheduler there, a bad address.
+
+Every cluster is on the loopback (127.0.0.1) and every wait is bounded.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hil.cli.main import main
+
+distributed = pytest.importorskip("distributed")
+
+ROOT = Path(__file__).resolve().parent.parent
+#: More rows than one worker finishes before it is killed (it is killed after the first).
+ROWS = """
+name = "lost_workers"
+[parameters]
+controller = ["skyhook_modified", "passive"]
+road = "roll"
+speed_kmh = 20.0
+duration_s = 1.0
+body_mass_kg = [1000.0, 1100.0, 1185.0]
+"""
+WAIT_S = 180.0
+ARGS = ["-p", "controller=passive", "-p", "road=roll", "-p", "speed_kmh=20", "-p", "duration_s=0.5"]
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+def _wait_for(predicate, what: str, proc: subprocess.Popen | None = None) -> None:
+    deadline = time.monotonic() + WAIT_S
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        assert proc is None or proc.poll() is None, f"ended while waiting for {what}"
+        time.sleep(0.2)
+
+
+def test_a_cluster_left_without_workers_ends_the_sweep_and_keeps_its_runs(tmp_path: Path, capsys):
+    path = tmp_path / "rows.toml"
+    path.write_text(ROWS)
+    out = tmp_path / "out"
+    worker = sweep = None
+    with distributed.LocalCluster(
+        n_workers=0, processes=True, host="127.0.0.1", dashboard_address=None, silence_logs=50
+    ) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        try:
+            worker = subprocess.Popen(
+                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--no-nanny"]
+                + ["--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
+                env=_env(),
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+            _wait_for(lambda: len(cluster.scheduler.workers) == 1, "the worker", worker)
+            sweep = subprocess.Popen(
+                [sys.executable, "-m", "hil", "sweep", str(path), "--out", str(out), "--scheduler", address]
+                + ["--quiet", "--no-figures", "--worker-wait", "2"],
+                env=_env(),
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            runs = out / "runs"
+            _wait_for(lambda: runs.is_dir() and any(runs.glob("*.json")), "a finished run", sweep)
+            worker.kill()
+            worker.wait(timeout=WAIT_S)
+            stdout, stderr = sweep.communicate(timeout=WAIT_S)
+        finally:
+            for proc in (sweep, worker):  # this test's own processes
+                if proc is not None and proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+    assert sweep.returncode == 1, (stdout, stderr)
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    assert lines[0].startswith("hil sweep: error: the cluster has had no worker for 2 s"), stderr
+    kept = len(list(runs.glob("*.json")))
+    assert 1 <= kept < 6 and f"{kept} of 6 runs done and kept" in lines[0]
+    assert not (out / "sweep.csv").exists()  # the table is written only beside every run
+    # resumable: the kept runs are not run again
+    status = main(["sweep", str(path), "--out", str(out), "--workers", "2", "--quiet", "--no-figures"])
+    stdout = capsys.readouterr().out
+    assert status == 0 and f"({6 - kept} run now, {kept} from earlier)" in stdout
+
+
+@pytest.mark.parametrize(
+    ("address", "message"),
+    [
+        ("tcp://127.0.0.1", "not a scheme://host:port address (missing port number"),
+        ("tcp://127.0.0.1:port", "not a scheme://host:port address (invalid literal"),
+        ("tcp://:8786", "not a scheme://host:port address (host ''"),
+        ("tcp://127.0.0.1:70000", "not a scheme://host:port address"),
+        ("foo://127.0.0.1:8786", "unsupported scheme 'foo'"),
+        ("inproc://127.0.0.1/1/2", "unsupported scheme 'inproc'"),
+        ("ucx://127.0.0.1:8786", "unsupported scheme 'ucx'"),
+    ],
+)
+def test_a_malformed_scheduler_address_is_one_line(tmp_path: Path, capsys, address, message):
+    status = main(["sweep", *ARGS, "--out", str(tmp_path / "o"), "--scheduler", address, "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and err.startswith("hil sweep: error: --scheduler"), err
+    assert message in err
+    assert not (tmp_path / "o").exists()  # refused before anything is written
+
+
+def test_no_scheduler_at_the_address_is_told_at_once(tmp_path: Path, capsys):
+    import socket
+
+    with socket.socket() as s:  # a port of the loopback that nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    status = main(["sweep", *ARGS, "--out", str(tmp_path / "o"), "--scheduler", f"tcp://127.0.0.1:{port}"])
+    err = capsys.readouterr().err
+    assert (
+        status == 2
+        and err
+        == f"hil sweep: error: --scheduler tcp://127.0.0.1:{port}: cannot connect (Connection refused)\n"
+    )
+    assert not (tmp_path / "o").exists()
