@@ -241,6 +241,13 @@ def _scenario_check(check, value, where: str) -> None:
         raise SweepError(f"{where}: {str(exc).split(': ', 1)[-1]}") from None
 
 
+def _is_file(base: Path, name: str) -> bool:
+    try:
+        return (base / name).is_file()
+    except (OSError, ValueError):  # a name too long for the file system, a NUL in it
+        return False
+
+
 def check_axis_value(axis: str, value, where: str, base: Path):
     """One value of a ``[parameters]`` axis, normalised (floats as floats), or a :class:`SweepError`."""
     if axis == "controller":
@@ -251,7 +258,7 @@ def check_axis_value(axis: str, value, where: str, base: Path):
         return _text(value, where, ROAD_CLASSES)
     if axis == "road":
         value = _text(value, where)
-        if value not in (ISO8608_ROAD, *BUILTIN_SCENARIOS) and not (base / value).is_file():
+        if value not in (ISO8608_ROAD, *BUILTIN_SCENARIOS) and not _is_file(base, value):
             raise SweepError(
                 f"{where}: {value!r} is not {ISO8608_ROAD}, one of {', '.join(BUILTIN_SCENARIOS)} "
                 "or a scenario file (a path relative to the sweep file)"
@@ -313,7 +320,10 @@ class _Axis:
             if self.integer:
                 return int(rng.integers(int(self.low), int(self.high), endpoint=True))
             return float(rng.uniform(self.low, self.high))
-        return float(rng.normal(self.low, self.high))  # normal: mean, std
+        value = float(rng.normal(self.low, self.high))  # normal: mean, std
+        if not math.isfinite(value):
+            raise SweepError(f"{self.where}: the distribution drew {value}, not a finite number")
+        return value
 
 
 def _parse_axis(raw, where: str, mode: str, check, integer: bool, text: bool) -> _Axis:
@@ -388,6 +398,8 @@ def _file_data(base: Path, road: str) -> dict | None:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise SweepError(f"parameters.road: cannot read scenario file {road!r} ({exc})") from None
+    except RecursionError:
+        raise SweepError(f"parameters.road: cannot read scenario file {road!r} (nested too deep)") from None
 
 
 def run_id(params: dict, road_data: dict | None) -> str:
@@ -422,6 +434,8 @@ def load_sweep(path: Path, overrides: dict | None = None, gain_overrides: dict |
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(f"sweep {path}: invalid TOML ({exc})") from None
+    except RecursionError:
+        raise SweepError(f"sweep {path}: invalid TOML (nested too deep)") from None
     if overrides:
         data.setdefault("parameters", {}).update(overrides)
     for controller, gains in (gain_overrides or {}).items():

@@ -2,8 +2,11 @@
 
 ``DIR/runs/<run id>.json`` holds one run's parameters and result columns, written whole
 (:func:`hil.files.write_atomic`) as soon as the run finishes, so a sweep killed at any moment
-keeps every run it finished. Floats are written as JSON numbers by Python's shortest
-round-trip ``repr``, so a result read back is the same float, bit for bit.
+keeps every run it finished. A run file is input when the sweep resumes, and checked as such
+(:meth:`RunStore.load`): its fields and their types, finite numbers, the row's parameters, and
+a digest of its content, so that an edited file is refused rather than copied into the table.
+Floats are written as JSON numbers by Python's shortest round-trip ``repr``, so a result read
+back is the same float, bit for bit.
 
 ``DIR/sweep.csv`` and ``DIR/sweep.parquet`` have one row per sweep row, in row order, the
 parameter columns then the result columns (:data:`hil.sweep.runner.RESULT_COLUMNS`). A value
@@ -16,16 +19,18 @@ shortest text that reads back to the same float.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
+import math
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from hil.files import write_atomic, write_bytes_atomic
-from hil.sweep.runner import RESULT_COLUMNS
-from hil.sweep.spec import INTEGER_AXES, TEXT_AXES, Case, Sweep
+from hil.sweep.runner import METRIC_COLUMNS, RESULT_COLUMNS, STATUS_OK, STATUSES
+from hil.sweep.spec import INTEGER_AXES, TEXT_AXES, Case, Sweep, SweepError
 
 RUNS_DIR = "runs"
 CSV_NAME = "sweep.csv"
@@ -61,35 +66,102 @@ class RunStore:
         return self.path / f"{run_id}.json"
 
     def load(self, cases) -> dict[str, dict]:
-        """The results already finished for these cases, by run id (a file whose parameters or
-        engine differ, or that does not parse, does not count: that run is done again)."""
+        """The results already finished for these cases, by run id.
+
+        A run made by other code or libraries (another ``engine``) does not count: that run is
+        done again and its file replaced. Any other file that is not what :meth:`save` wrote
+        for the case (not a JSON object of those fields, a NaN, a value of the wrong type, other
+        parameters, a digest that does not match: an edited file) is a :class:`SweepError`
+        naming it, never copied into the table.
+        """
         done = {}
         for case in cases:
             if case.run_id in done:
                 continue
+            path = self._file(case.run_id)
             try:
-                data = json.loads(self._file(case.run_id).read_text(encoding="utf-8"))
-            except (OSError, ValueError):
+                text = path.read_text(encoding="utf-8")
+            except FileNotFoundError:
                 continue
-            result = data.get("result") if isinstance(data, dict) else None
-            if (
-                data.get("params") == case.params
-                and data.get("engine") == self.engine
-                and isinstance(result, dict)
-                and set(result) == set(RESULT_COLUMNS)
-            ):
+            except (OSError, UnicodeDecodeError) as exc:
+                raise SweepError(f"{path}: cannot read ({exc})") from None
+            try:
+                result = self._check(case, text)
+            except SweepError as exc:
+                raise SweepError(
+                    f"{path}: {exc}; it is not the run file hil sweep wrote: move it away to run row "
+                    f"{case.index} again"
+                ) from None
+            if result is not None:
                 done[case.run_id] = result
         return done
 
+    def _check(self, case: Case, text: str) -> dict | None:
+        """The result of a run file, None if another engine made it, or a :class:`SweepError`."""
+        try:
+            data = json.loads(text, parse_constant=_no_constant)
+        except (ValueError, RecursionError) as exc:
+            raise SweepError(f"not JSON ({str(exc) or type(exc).__name__})") from None
+        if not isinstance(data, dict):
+            raise SweepError(f"a JSON {type(data).__name__}, not an object")
+        if set(data) != set(RUN_FILE_FIELDS):
+            raise SweepError(f"fields {sorted(data)}, not {list(RUN_FILE_FIELDS)}")
+        if data["engine"] != self.engine:
+            return None  # made by other code: run again
+        if data["run_id"] != case.run_id:
+            raise SweepError(f"run_id {data['run_id']!r} in the file of run {case.run_id}")
+        if data["digest"] != run_digest(data):
+            raise SweepError("its digest does not match its content (the file was changed)")
+        if _typed(data["params"]) != _typed(case.params):
+            raise SweepError("its parameters are not the row's")
+        result = data["result"]
+        if not isinstance(result, dict) or set(result) != set(RESULT_COLUMNS):
+            raise SweepError(f"result: the columns are not {', '.join(RESULT_COLUMNS)}")
+        for column in METRIC_COLUMNS:
+            value = result[column]
+            if value is not None and (type(value) is not float or not math.isfinite(value)):
+                raise SweepError(f"result.{column}: {value!r} is not a finite number or null")
+        valid, status, reason = result["valid"], result["status"], result["reason"]
+        if type(valid) is not bool or status not in STATUSES or not isinstance(reason, str):
+            raise SweepError("result: valid, status or reason of the wrong kind")
+        empty = all(result[c] is None for c in METRIC_COLUMNS)
+        if valid != (status == STATUS_OK) or (not valid and not empty):
+            raise SweepError(f"result: valid {valid} with status {status!r} and its metrics disagree")
+        return result
+
     def save(self, case: Case, result: dict) -> None:
         self.path.mkdir(parents=True, exist_ok=True)
-        text = json.dumps(
-            {"run_id": case.run_id, "params": case.params, "result": result, "engine": self.engine},
-            indent=1,
-            allow_nan=False,
-        )
+        data = {"run_id": case.run_id, "params": case.params, "result": result, "engine": self.engine}
+        data["digest"] = run_digest(data)
+        text = json.dumps(data, indent=1, allow_nan=False)
         write_atomic(self._file(case.run_id), text + "\n")
         self.saved += 1
+
+
+#: The fields of a run file, in order.
+RUN_FILE_FIELDS = ("run_id", "params", "result", "engine", "digest")
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _typed(value):
+    """``value`` with the type of every number kept: ``1`` and ``1.0`` and ``True`` differ."""
+    if isinstance(value, dict):
+        return {k: _typed(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_typed(v) for v in value]
+    return (type(value).__name__, value)
+
+
+def run_digest(data: dict) -> str:
+    """SHA-256 of a run file's content but its digest (canonical JSON, floats by ``repr``): what
+    :meth:`RunStore.load` checks, so that a file changed after it was written is not taken for a
+    result. It detects a change, not a forger: anyone can compute it."""
+    payload = {k: data[k] for k in RUN_FILE_FIELDS if k != "digest"}
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def table_columns(sweep: Sweep) -> tuple[str, ...]:
