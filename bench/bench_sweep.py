@@ -68,7 +68,7 @@ def main() -> None:
     print(f"python {platform.python_version()}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}")
     print(
         f"{n} runs of {DURATION_S:g} s, skyhook_modified, ISO 8608 class C, 72 km/h, "
-        f"n_substeps {rows[0].params['n_substeps']}"
+        f"n_substeps {'fast' if rows[0].params['adaptive_substeps'] else rows[0].params['n_substeps']}"
     )
 
     warm_up()

@@ -519,7 +519,8 @@ def test_the_examples_are_valid_sweeps(name, rows):
 
 
 def test_a_fast_sweep_runs_the_compiled_loop_and_writes_its_table(tmp_path, capsys):
-    """``n_substeps = "fast"``: the table carries the setting as text, and the metrics are within
+    """``n_substeps = "fast"``: the table carries the setting as a null ``n_substeps`` and a true
+    ``adaptive_substeps``, and the metrics are within
     0.1 % of the 8-sub-step rows (the compiled loop's tested bound on these bumps)."""
     fast = _sweep(tmp_path, 'n_substeps = "fast"\n' + TINY, "fast.toml")
     eight = _sweep(tmp_path, TINY, "eight.toml")
@@ -529,8 +530,18 @@ def test_a_fast_sweep_runs_the_compiled_loop_and_writes_its_table(tmp_path, caps
     rows_fast = pq.read_table(tmp_path / "f" / "sweep.parquet").to_pylist()
     rows_eight = pq.read_table(tmp_path / "e" / "sweep.parquet").to_pylist()
     assert len(rows_fast) == len(rows_eight) >= 2
-    assert {r["n_substeps"] for r in rows_fast} == {"fast"}
-    assert {r["n_substeps"] for r in rows_eight} == {"8"}
+    assert {(r["n_substeps"], r["adaptive_substeps"]) for r in rows_fast} == {(None, True)}
+    assert {(r["n_substeps"], r["adaptive_substeps"]) for r in rows_eight} == {(8, False)}
+    # one type in both files: an integer column (empty for the adaptive setting) and a bool
+    header, *lines = (tmp_path / "f" / "sweep.csv").read_text().splitlines()
+    at = header.split(",").index("n_substeps")
+    assert header.split(",")[at + 1] == "adaptive_substeps"
+    assert {tuple(line.split(",")[at : at + 2]) for line in lines} == {("", "true")}
+    header, *lines = (tmp_path / "e" / "sweep.csv").read_text().splitlines()
+    assert {tuple(line.split(",")[at : at + 2]) for line in lines} == {("8", "false")}
+    schema = pq.read_schema(tmp_path / "f" / "sweep.parquet")
+    assert str(schema.field("n_substeps").type) == "int64"
+    assert str(schema.field("adaptive_substeps").type) == "bool"
     assert sum(r["valid"] for r in rows_fast) >= 2  # TINY's 1 g body is refused in both
     for a, b in zip(rows_fast, rows_eight, strict=True):
         assert a["valid"] == b["valid"] and a["status"] == b["status"]

@@ -133,3 +133,37 @@ def test_a_distribution_that_draws_a_non_finite_value_is_one_line():
         assert str(exc) == "parameters.ks_npm: the distribution drew inf, not a finite number"
     else:
         raise AssertionError("accepted")
+
+
+def test_the_command_line_sets_a_monte_carlo_size_and_every_top_level_setting():
+    from hil.sweep.spec import parse_override
+
+    example = ROOT / "docs" / "examples" / "sweep_monte_carlo.toml"
+    whole = load_sweep(example)
+    overrides = dict(parse_override(p) for p in ("samples=8", "n_substeps=fast"))
+    assert overrides == {"samples": 8, "n_substeps": "fast"}
+    small = load_sweep(example, overrides)
+    assert len(whole.cases) == 40 and len(small.cases) == 8
+    # a sample does not depend on how many there are: the first 8 rows, now adaptive
+    masses = [c.params["body_mass_kg"] for c in small.cases]
+    assert masses == [c.params["body_mass_kg"] for c in whole.cases[:8]]
+    assert {(c.params["n_substeps"], c.params["adaptive_substeps"]) for c in small.cases} == {(None, True)}
+    other_seed = load_sweep(example, dict([parse_override("seed=2")]))
+    assert other_seed.cases[0].params["body_mass_kg"] != whole.cases[0].params["body_mass_kg"]
+    for text, message in (
+        ("samples=8,9", "--param samples: a setting of the sweep takes one value"),
+        ("samples=x", "--param samples: 'x' is not a number"),
+        ("colour=red", "--param colour: unknown parameter"),
+    ):
+        try:
+            parse_override(text)
+        except SweepError as exc:
+            assert str(exc).startswith(message), exc
+        else:
+            raise AssertionError(text)
+    try:  # a grid has no sample size
+        load_sweep(ROOT / "docs" / "examples" / "sweep_skyhook_gains.toml", {"samples": 8})
+    except SweepError as exc:
+        assert str(exc).endswith('samples: only for mode = "monte_carlo"'), exc
+    else:
+        raise AssertionError("accepted")

@@ -127,7 +127,8 @@ def add_subparser(subparsers) -> None:
         action="append",
         default=[],
         metavar="NAME=V[,V...]",
-        help="set a [parameters] value of the file, or a grid axis with commas (repeat for more)",
+        help="set a [parameters] value of the file, or a grid axis with commas, or a setting of the "
+        "whole sweep (mode, samples, seed, n_substeps: -p samples=8); repeat for more",
     )
     parser.add_argument(
         "-g",
@@ -306,7 +307,7 @@ def _do_sweep(args) -> int:
             raise CliError("--name: the sweep file names the sweep")
         sweep = spec.load_sweep(args.file, overrides, gains)
     else:
-        data = {"name": args.name or CLI_SWEEP_NAME, "parameters": overrides, "gains": gains}
+        data = spec.apply_overrides({"name": args.name or CLI_SWEEP_NAME}, overrides, gains)
         sweep = spec.sweep_from_dict(data, base=Path.cwd())
     address = scheduler_address(args.scheduler)
     if address and args.workers is not None:

@@ -23,7 +23,7 @@ COMFORT_LABEL = "ISO 2631-1 Wk-weighted RMS vertical acceleration at the CG (m/s
 HOLDING_LABEL = "dynamic tyre load RMS / static load, pooled over the corners (-)"
 PARETO_NAME = "comfort_vs_road_holding.png"
 #: Parameter columns that a carpet plot may take as an axis (a road seed is a replicate, not a design axis).
-CARPET_EXCLUDED = ("index", "road_seed", "n_substeps")
+CARPET_EXCLUDED = ("index", "road_seed", "n_substeps", "adaptive_substeps")
 #: Units of the parameter columns, for axis labels.
 UNITS = {
     "speed_kmh": "km/h",

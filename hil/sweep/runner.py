@@ -39,6 +39,7 @@ else:  # pragma: no cover
 
 from hil.analysis.ride import ride_metrics
 from hil.analysis.validity import non_finite_reasons
+from hil.sim.compiled import FAST
 from hil.sim.mil import RunResult
 from hil.sim.runs import controller_for, run_damper, simulate
 from hil.sweep.spec import (
@@ -205,7 +206,8 @@ def run_case(case: Case) -> dict:
     damper = run_damper(model) if controller.semi_active else None
     try:
         with np.errstate(all="ignore"):  # a diverging run is caught below, by its trace
-            run = simulate(scenario, controller, params=params, model=model, n_substeps=p["n_substeps"])
+            n_substeps = FAST if p["adaptive_substeps"] else p["n_substeps"]
+            run = simulate(scenario, controller, params=params, model=model, n_substeps=n_substeps)
     except Exception as exc:  # noqa: BLE001 -- any failure of a run is that row's result
         return _not_a_result(STATUS_FAILED, f"{type(exc).__name__}: {exc}")
     reasons = non_finite_reasons(run.trace, "plant")

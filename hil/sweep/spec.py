@@ -80,7 +80,7 @@ from plant.scenario import BUILTIN_SCENARIOS, SEED_MAX, ScenarioError, check_dur
 from plant.vehicle import DEFAULT_SUBSTEPS
 
 #: Version of the row layout and of what the run id hashes; a change gives every row a new id.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 MODES = ("grid", "monte_carlo")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 #: Most rows of one sweep: a table of this many rows is about 50 MB as CSV, and the run
@@ -112,8 +112,13 @@ TEXT_AXES = ("controller", "model", "road", "road_class")
 INTEGER_AXES = ("road_seed",)
 REQUIRED_AXES = ("controller", "road", "speed_kmh", "duration_s")
 ISO8608_AXES = ("road_class", "road_seed")
+#: The sub-step setting of a row: ``n_substeps`` a whole number (null for the adaptive setting),
+#: ``adaptive_substeps`` true for the compiled loop's adaptive setting (``n_substeps = "fast"``).
+SUBSTEP_COLUMNS = ("n_substeps", "adaptive_substeps")
 _TOP_FIELDS = {"name", "description", "mode", "samples", "seed", "n_substeps", "parameters", "gains"}
 _MC_FIELDS = ("samples", "seed")
+#: Top-level settings that ``--param`` may set too (one value each): ``-p samples=8``.
+TOP_SETTINGS = ("mode", "samples", "seed", "n_substeps")
 
 
 @dataclass(frozen=True)
@@ -173,7 +178,7 @@ class Case:
     index: int
     run_id: str
     params: dict
-    """Column -> value: :data:`AXIS_ORDER`, ``n_substeps`` and ``gain_*`` (None where not used)."""
+    """Column -> value: :data:`AXIS_ORDER`, :data:`SUBSTEP_COLUMNS` and ``gain_*`` (None where not used)."""
     gains: dict = field(default_factory=dict)
     """Constructor keyword -> value of the row's controller (the gains given for it)."""
     road_data: dict | None = None
@@ -201,7 +206,7 @@ class Sweep:
     @property
     def columns(self) -> tuple[str, ...]:
         """Parameter columns of the table, in order."""
-        return ("index", "run_id", *AXIS_ORDER, "n_substeps", *self.gain_columns)
+        return ("index", "run_id", *AXIS_ORDER, *SUBSTEP_COLUMNS, *self.gain_columns)
 
 
 # --- values -----------------------------------------------------------------------------------
@@ -422,8 +427,9 @@ def _defaults() -> dict:
 def load_sweep(path: Path, overrides: dict | None = None, gain_overrides: dict | None = None) -> Sweep:
     """Read, check and expand the sweep file ``path``.
 
-    ``overrides`` (``[parameters]`` values) and ``gain_overrides`` (controller -> ``{gain: value}``),
-    set from the command line, replace the file's.
+    ``overrides`` (``[parameters]`` values and :data:`TOP_SETTINGS`) and ``gain_overrides``
+    (controller -> ``{gain: value}``), set from the command line, replace the file's
+    (:func:`apply_overrides`).
     """
     path = Path(path)
     try:
@@ -436,14 +442,29 @@ def load_sweep(path: Path, overrides: dict | None = None, gain_overrides: dict |
         raise SweepError(f"sweep {path}: invalid TOML ({exc})") from None
     except RecursionError:
         raise SweepError(f"sweep {path}: invalid TOML (nested too deep)") from None
-    if overrides:
-        data.setdefault("parameters", {}).update(overrides)
-    for controller, gains in (gain_overrides or {}).items():
-        data.setdefault("gains", {}).setdefault(controller, {}).update(gains)
+    apply_overrides(data, overrides, gain_overrides)
     try:
         return sweep_from_dict(data, base=path.parent)
     except SweepError as exc:
         raise SweepError(f"sweep {path}: {exc}") from None
+
+
+def apply_overrides(data: dict, overrides: dict | None, gain_overrides: dict | None = None) -> dict:
+    """``data`` (a parsed sweep file) with the command line's settings in it: ``overrides`` from
+    ``--param`` (a top-level setting of :data:`TOP_SETTINGS`, else a ``[parameters]`` value) and
+    ``gain_overrides`` from ``--gain`` (controller -> ``{gain: value}``)."""
+    if not isinstance(data.get("parameters", {}), dict) or not isinstance(data.get("gains", {}), dict):
+        return data  # sweep_from_dict says what is wrong
+    for name, value in (overrides or {}).items():
+        if name in TOP_SETTINGS:
+            data[name] = value
+        else:
+            data.setdefault("parameters", {})[name] = value
+    for controller, gains in (gain_overrides or {}).items():
+        table = data.setdefault("gains", {}).setdefault(controller, {})
+        if isinstance(table, dict):
+            table.update(gains)
+    return data
 
 
 def sweep_from_dict(data: dict, base: Path = Path(".")) -> Sweep:
@@ -526,7 +547,8 @@ def sweep_from_dict(data: dict, base: Path = Path(".")) -> Sweep:
             row[axis] = values.get(axis, defaults.get(axis))
         if row["road"] != ISO8608_ROAD:
             row["road_class"] = row["road_seed"] = None
-        row["n_substeps"] = n_substeps
+        row["n_substeps"] = None if n_substeps == FAST_SUBSTEPS else n_substeps
+        row["adaptive_substeps"] = n_substeps == FAST_SUBSTEPS
         ctl_gains = GAINS[row["controller"]]
         for col in gain_columns:
             g = col[len(GAIN_PREFIX) :]
@@ -612,11 +634,22 @@ def parse_gain_override(text: str) -> tuple[str, str, object]:
 
 
 def parse_override(text: str) -> tuple[str, object]:
-    """``NAME=V1,V2,...`` from ``--param``: a value or a grid axis, numbers where they parse."""
+    """``NAME=V1,V2,...`` from ``--param``: a value or a grid axis, numbers where they parse; or
+    ``SETTING=VALUE``, one value of a top-level setting (:data:`TOP_SETTINGS`: ``samples=8``)."""
     if "=" not in text:
         raise SweepError(f"--param {text!r}: expected NAME=VALUE[,VALUE...]")
     name, _, raw = text.partition("=")
     name = name.strip()
+    if name in TOP_SETTINGS:
+        if "," in raw:
+            raise SweepError(f"--param {name}: a setting of the sweep takes one value, got {raw.strip()!r}")
+        word = raw.strip()
+        if name == "mode" or (name == "n_substeps" and word == FAST_SUBSTEPS):
+            return name, word
+        return name, _values(name, word, False, True, "--param")
     if name not in AXIS_ORDER:
-        raise SweepError(f"--param {name}: unknown parameter (parameters: {', '.join(AXIS_ORDER)})")
+        raise SweepError(
+            f"--param {name}: unknown parameter (parameters: {', '.join(AXIS_ORDER)}; "
+            f"settings: {', '.join(TOP_SETTINGS)})"
+        )
     return name, _values(name, raw, name in TEXT_AXES, name in INTEGER_AXES, "--param")

@@ -35,9 +35,11 @@ from hil.sweep.spec import INTEGER_AXES, TEXT_AXES, Case, Sweep, SweepError
 RUNS_DIR = "runs"
 CSV_NAME = "sweep.csv"
 PARQUET_NAME = "sweep.parquet"
-#: ``n_substeps`` is text: a whole number of RK4 sub-steps or ``fast`` (the adaptive setting).
-_TEXT_COLUMNS = {"run_id", *TEXT_AXES, "status", "reason", "n_substeps"}
-_INTEGER_COLUMNS = {"index", *INTEGER_AXES}
+_TEXT_COLUMNS = {"run_id", *TEXT_AXES, "status", "reason"}
+#: ``n_substeps`` is a whole number of RK4 sub-steps (null for the adaptive setting, which
+#: ``adaptive_substeps`` says): one type in the CSV and the Parquet file.
+_INTEGER_COLUMNS = {"index", *INTEGER_AXES, "n_substeps"}
+_BOOL_COLUMNS = {"valid", "adaptive_substeps"}
 _ARROW_TYPES = {"text": pa.string(), "integer": pa.int64(), "float": pa.float64(), "bool": pa.bool_()}
 
 
@@ -47,7 +49,7 @@ def column_kind(column: str) -> str:
         return "text"
     if column in _INTEGER_COLUMNS:
         return "integer"
-    if column == "valid":
+    if column in _BOOL_COLUMNS:
         return "bool"
     return "float"
 
