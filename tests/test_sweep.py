@@ -499,10 +499,13 @@ def test_figures_follow_the_table(tmp_path):
         )
     columns = ("index", "controller", "speed_kmh", "road_seed", "gain_alpha", "gain_cms_nspm")
     names = write_figures(rows, columns, tmp_path, "t", grid=True)
-    # two numeric swept axes for the skyhook rows only; a Monte Carlo sweep gets no carpet
+    # two numeric swept axes for the skyhook rows only; a Monte Carlo sweep gets no carpet but its spread
     assert names == ["comfort_vs_road_holding.png", "carpet_skyhook_modified.png"]
     assert all((tmp_path / n).stat().st_size > 0 for n in names)
-    assert write_figures(rows, columns, tmp_path / ".", "t", grid=False) == ["comfort_vs_road_holding.png"]
+    assert write_figures(rows, columns, tmp_path / ".", "t", grid=False) == [
+        "comfort_vs_road_holding.png",
+        "spread.png",
+    ]
     from hil.sweep.figures import comfort_vs_road_holding
 
     fronts = comfort_vs_road_holding(rows, tmp_path / "p.png", "t")
