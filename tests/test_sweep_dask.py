@@ -25,8 +25,8 @@ name = "lost_workers"
 controller = ["skyhook_modified", "passive"]
 road = "roll"
 speed_kmh = 20.0
-duration_s = 1.0
-body_mass_kg = [1000.0, 1100.0, 1185.0]
+duration_s = 4.0
+body_mass_kg = [1000.0, 1100.0, 1185.0, 1300.0, 1400.0]
 """
 WAIT_S = 180.0
 ARGS = ["-p", "controller=passive", "-p", "road=roll", "-p", "speed_kmh=20", "-p", "duration_s=0.5"]
@@ -88,12 +88,12 @@ def test_a_cluster_left_without_workers_ends_the_sweep_and_keeps_its_runs(tmp_pa
     assert len(lines) == 1, stderr
     assert lines[0].startswith("hil sweep: error: the cluster has had no worker for 2 s"), stderr
     kept = len(list(runs.glob("*.json")))
-    assert 1 <= kept < 6 and f"{kept} of 6 runs done and kept" in lines[0]
+    assert 1 <= kept < 10 and f"{kept} of 10 runs done and kept" in lines[0]
     assert not (out / "sweep.csv").exists()  # the table is written only beside every run
     # resumable: the kept runs are not run again
     status = main(["sweep", str(path), "--out", str(out), "--workers", "2", "--quiet", "--no-figures"])
     stdout = capsys.readouterr().out
-    assert status == 0 and f"({6 - kept} run now, {kept} from earlier)" in stdout
+    assert status == 0 and f"({10 - kept} run now, {kept} from earlier)" in stdout
 
 
 @pytest.mark.parametrize(

@@ -9,8 +9,10 @@ says to discard its results; a directory holding anything else is refused.
 
 from __future__ import annotations
 
+import contextlib
 import fnmatch
 import json
+import logging
 import os
 import shlex
 import sys
@@ -313,12 +315,36 @@ def _do_sweep(args) -> int:
     if address and args.workers is not None:
         origin = "--scheduler" if args.scheduler else "dask's scheduler-address configuration"
         raise CliError(f"--workers: {origin} names a Dask cluster ({address}), whose workers are its own")
-    client = dask_client(address) if address else None  # before anything is written
+    with _quiet_dask_logs() if address else contextlib.nullcontext():
+        client = dask_client(address) if address else None  # before anything is written
+        try:
+            return _sweep_in(args, sweep, client)
+        finally:
+            if client is not None:
+                client.close()
+
+
+#: Loggers of the Dask client's own messages (these and theirs below): a lost worker's "Couldn't
+#: gather" warning, and the tracebacks of the futures it cancels when the sweep ends early. The
+#: sweep says what happened in its own line (lost runs, no workers); these would print tracebacks
+#: beside it.
+DASK_LOGGERS = ("distributed", "tornado")
+
+
+@contextlib.contextmanager
+def _quiet_dask_logs():
+    import distributed  # noqa: F401 -- its logging configuration first, then this one's
+
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in DASK_LOGGERS]
+    loggers = [logging.getLogger(n) for n in sorted({*DASK_LOGGERS, *names})]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL + 1)
     try:
-        return _sweep_in(args, sweep, client)
+        yield
     finally:
-        if client is not None:
-            client.close()
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.setLevel(level)
 
 
 def _sweep_in(args, sweep, client) -> int:
