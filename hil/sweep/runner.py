@@ -201,7 +201,7 @@ def run_case(case: Case) -> dict:
         params = PAPER_PARAMS.replace(**{name: p[name] for name in VEHICLE_AXES})
         model = get_model(p["model"])
         controller = build_controller(p["controller"], case.gains, model)
-    except (SweepError, ScenarioError, ValueError, TypeError) as exc:
+    except (SweepError, ScenarioError, ValueError, TypeError, RecursionError) as exc:
         return _not_a_result(STATUS_INVALID, str(exc))
     damper = run_damper(model) if controller.semi_active else None
     try:
