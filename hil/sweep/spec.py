@@ -48,7 +48,6 @@ field.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import itertools
 import json
@@ -81,7 +80,7 @@ from plant.scenario import BUILTIN_SCENARIOS, SEED_MAX, ScenarioError, check_dur
 from plant.vehicle import DEFAULT_SUBSTEPS
 
 #: Version of the row layout and of what the run id hashes; a change gives every row a new id.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 MODES = ("grid", "monte_carlo")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 #: Most rows of one sweep: a table of this many rows is about 50 MB as CSV, and the run
@@ -113,8 +112,13 @@ TEXT_AXES = ("controller", "model", "road", "road_class")
 INTEGER_AXES = ("road_seed",)
 REQUIRED_AXES = ("controller", "road", "speed_kmh", "duration_s")
 ISO8608_AXES = ("road_class", "road_seed")
+#: The sub-step setting of a row: ``n_substeps`` a whole number (null for the adaptive setting),
+#: ``adaptive_substeps`` true for the compiled loop's adaptive setting (``n_substeps = "fast"``).
+SUBSTEP_COLUMNS = ("n_substeps", "adaptive_substeps")
 _TOP_FIELDS = {"name", "description", "mode", "samples", "seed", "n_substeps", "parameters", "gains"}
 _MC_FIELDS = ("samples", "seed")
+#: Top-level settings that ``--param`` may set too (one value each): ``-p samples=8``.
+TOP_SETTINGS = ("mode", "samples", "seed", "n_substeps")
 
 
 @dataclass(frozen=True)
@@ -174,7 +178,7 @@ class Case:
     index: int
     run_id: str
     params: dict
-    """Column -> value: :data:`AXIS_ORDER`, ``n_substeps`` and ``gain_*`` (None where not used)."""
+    """Column -> value: :data:`AXIS_ORDER`, :data:`SUBSTEP_COLUMNS` and ``gain_*`` (None where not used)."""
     gains: dict = field(default_factory=dict)
     """Constructor keyword -> value of the row's controller (the gains given for it)."""
     road_data: dict | None = None
@@ -202,7 +206,7 @@ class Sweep:
     @property
     def columns(self) -> tuple[str, ...]:
         """Parameter columns of the table, in order."""
-        return ("index", "run_id", *AXIS_ORDER, "n_substeps", *self.gain_columns)
+        return ("index", "run_id", *AXIS_ORDER, *SUBSTEP_COLUMNS, *self.gain_columns)
 
 
 # --- values -----------------------------------------------------------------------------------
@@ -242,6 +246,13 @@ def _scenario_check(check, value, where: str) -> None:
         raise SweepError(f"{where}: {str(exc).split(': ', 1)[-1]}") from None
 
 
+def _is_file(base: Path, name: str) -> bool:
+    try:
+        return (base / name).is_file()
+    except (OSError, ValueError):  # a name too long for the file system, a NUL in it
+        return False
+
+
 def check_axis_value(axis: str, value, where: str, base: Path):
     """One value of a ``[parameters]`` axis, normalised (floats as floats), or a :class:`SweepError`."""
     if axis == "controller":
@@ -252,7 +263,7 @@ def check_axis_value(axis: str, value, where: str, base: Path):
         return _text(value, where, ROAD_CLASSES)
     if axis == "road":
         value = _text(value, where)
-        if value not in (ISO8608_ROAD, *BUILTIN_SCENARIOS) and not (base / value).is_file():
+        if value not in (ISO8608_ROAD, *BUILTIN_SCENARIOS) and not _is_file(base, value):
             raise SweepError(
                 f"{where}: {value!r} is not {ISO8608_ROAD}, one of {', '.join(BUILTIN_SCENARIOS)} "
                 "or a scenario file (a path relative to the sweep file)"
@@ -280,21 +291,15 @@ def check_gain_value(gain: Gain, value, where: str) -> float:
     return value
 
 
-@functools.cache
-def _damper_map():
-    from plant.mr_damper import MRDamper
-
-    return MRDamper.from_design().characteristic_curves()
-
-
-def gain_default(gain: Gain) -> float:
+def gain_default(gain: Gain, model: str = DEFAULT_MODEL) -> float:
     """The value a controller takes for a gain not given: its constant, or ``C_MAX`` / ``C_MIN`` of
-    the designed damper's map."""
+    the map of ``model``'s damper (the one the row's controller is built on)."""
     if gain.default is not None:
         return gain.default
     from hil.control.family import map_c_max_nspm, map_c_min_nspm
+    from hil.sim.runs import run_damper_map
 
-    return (map_c_max_nspm if gain.keyword == "c_max" else map_c_min_nspm)(_damper_map())
+    return (map_c_max_nspm if gain.keyword == "c_max" else map_c_min_nspm)(run_damper_map(model))
 
 
 # --- axes -------------------------------------------------------------------------------------
@@ -320,7 +325,10 @@ class _Axis:
             if self.integer:
                 return int(rng.integers(int(self.low), int(self.high), endpoint=True))
             return float(rng.uniform(self.low, self.high))
-        return float(rng.normal(self.low, self.high))  # normal: mean, std
+        value = float(rng.normal(self.low, self.high))  # normal: mean, std
+        if not math.isfinite(value):
+            raise SweepError(f"{self.where}: the distribution drew {value}, not a finite number")
+        return value
 
 
 def _parse_axis(raw, where: str, mode: str, check, integer: bool, text: bool) -> _Axis:
@@ -395,6 +403,8 @@ def _file_data(base: Path, road: str) -> dict | None:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise SweepError(f"parameters.road: cannot read scenario file {road!r} ({exc})") from None
+    except RecursionError:
+        raise SweepError(f"parameters.road: cannot read scenario file {road!r} (nested too deep)") from None
 
 
 def run_id(params: dict, road_data: dict | None) -> str:
@@ -417,8 +427,9 @@ def _defaults() -> dict:
 def load_sweep(path: Path, overrides: dict | None = None, gain_overrides: dict | None = None) -> Sweep:
     """Read, check and expand the sweep file ``path``.
 
-    ``overrides`` (``[parameters]`` values) and ``gain_overrides`` (controller -> ``{gain: value}``),
-    set from the command line, replace the file's.
+    ``overrides`` (``[parameters]`` values and :data:`TOP_SETTINGS`) and ``gain_overrides``
+    (controller -> ``{gain: value}``), set from the command line, replace the file's
+    (:func:`apply_overrides`).
     """
     path = Path(path)
     try:
@@ -429,14 +440,31 @@ def load_sweep(path: Path, overrides: dict | None = None, gain_overrides: dict |
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(f"sweep {path}: invalid TOML ({exc})") from None
-    if overrides:
-        data.setdefault("parameters", {}).update(overrides)
-    for controller, gains in (gain_overrides or {}).items():
-        data.setdefault("gains", {}).setdefault(controller, {}).update(gains)
+    except RecursionError:
+        raise SweepError(f"sweep {path}: invalid TOML (nested too deep)") from None
+    apply_overrides(data, overrides, gain_overrides)
     try:
         return sweep_from_dict(data, base=path.parent)
     except SweepError as exc:
         raise SweepError(f"sweep {path}: {exc}") from None
+
+
+def apply_overrides(data: dict, overrides: dict | None, gain_overrides: dict | None = None) -> dict:
+    """``data`` (a parsed sweep file) with the command line's settings in it: ``overrides`` from
+    ``--param`` (a top-level setting of :data:`TOP_SETTINGS`, else a ``[parameters]`` value) and
+    ``gain_overrides`` from ``--gain`` (controller -> ``{gain: value}``)."""
+    if not isinstance(data.get("parameters", {}), dict) or not isinstance(data.get("gains", {}), dict):
+        return data  # sweep_from_dict says what is wrong
+    for name, value in (overrides or {}).items():
+        if name in TOP_SETTINGS:
+            data[name] = value
+        else:
+            data.setdefault("parameters", {})[name] = value
+    for controller, gains in (gain_overrides or {}).items():
+        table = data.setdefault("gains", {}).setdefault(controller, {})
+        if isinstance(table, dict):
+            table.update(gains)
+    return data
 
 
 def sweep_from_dict(data: dict, base: Path = Path(".")) -> Sweep:
@@ -519,13 +547,14 @@ def sweep_from_dict(data: dict, base: Path = Path(".")) -> Sweep:
             row[axis] = values.get(axis, defaults.get(axis))
         if row["road"] != ISO8608_ROAD:
             row["road_class"] = row["road_seed"] = None
-        row["n_substeps"] = n_substeps
+        row["n_substeps"] = None if n_substeps == FAST_SUBSTEPS else n_substeps
+        row["adaptive_substeps"] = n_substeps == FAST_SUBSTEPS
         ctl_gains = GAINS[row["controller"]]
         for col in gain_columns:
             g = col[len(GAIN_PREFIX) :]
             row[col] = None
             if g in ctl_gains:
-                row[col] = gains.get(g, gain_default(ctl_gains[g]))
+                row[col] = gains.get(g, gain_default(ctl_gains[g], row["model"]))
         return row
 
     rows: list[tuple[dict, dict]] = []
@@ -605,11 +634,22 @@ def parse_gain_override(text: str) -> tuple[str, str, object]:
 
 
 def parse_override(text: str) -> tuple[str, object]:
-    """``NAME=V1,V2,...`` from ``--param``: a value or a grid axis, numbers where they parse."""
+    """``NAME=V1,V2,...`` from ``--param``: a value or a grid axis, numbers where they parse; or
+    ``SETTING=VALUE``, one value of a top-level setting (:data:`TOP_SETTINGS`: ``samples=8``)."""
     if "=" not in text:
         raise SweepError(f"--param {text!r}: expected NAME=VALUE[,VALUE...]")
     name, _, raw = text.partition("=")
     name = name.strip()
+    if name in TOP_SETTINGS:
+        if "," in raw:
+            raise SweepError(f"--param {name}: a setting of the sweep takes one value, got {raw.strip()!r}")
+        word = raw.strip()
+        if name == "mode" or (name == "n_substeps" and word == FAST_SUBSTEPS):
+            return name, word
+        return name, _values(name, word, False, True, "--param")
     if name not in AXIS_ORDER:
-        raise SweepError(f"--param {name}: unknown parameter (parameters: {', '.join(AXIS_ORDER)})")
+        raise SweepError(
+            f"--param {name}: unknown parameter (parameters: {', '.join(AXIS_ORDER)}; "
+            f"settings: {', '.join(TOP_SETTINGS)})"
+        )
     return name, _values(name, raw, name in TEXT_AXES, name in INTEGER_AXES, "--param")
