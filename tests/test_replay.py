@@ -59,6 +59,20 @@ def lockstep_log(tmp_path_factory) -> Path:
     return paths["log"]
 
 
+@pytest.fixture(scope="module")
+def vehicle_log(tmp_path_factory) -> Path:
+    """The log of a short lockstep HIL run of the ``vehicle`` model (its ECU on calibration ``vehicle``)."""
+    root = tmp_path_factory.mktemp("replay_vehicle")
+    scenario = root / "short.toml"
+    scenario.write_text(SHORT)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HIL_UDSBUS_DIR", str(root / "bus"))
+        for var in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_CONFIG"):
+            mp.delenv(var, raising=False)
+        paths = run_hil(load_scenario(scenario), root / "run", model="vehicle")
+    return paths["log"]
+
+
 FAULTS = (
     "kill:ECU@150,restart=20",  # down for ticks 150..169, a fresh ECU from tick 170
     "delay:ECU_DAMPER_CMD@100-104,ticks=2",  # commands released two ticks late
@@ -557,15 +571,95 @@ def test_ecu_status_frames_are_compared_too(lockstep_log, tmp_path):
     assert r["first_status_difference"]["signals_differing"] == ["ECU_STATUS_FwMajor"]
 
 
-def test_a_calibration_other_than_the_runs_is_noted(lockstep_log, tmp_path):
-    log = tmp_path / "can.log"
-    log.write_bytes(lockstep_log.read_bytes())
-    (tmp_path / "ecu_stats.json").write_text(json.dumps({"ecu": "c", "calibration": "vehicle"}))
+@pytest.mark.parametrize("ecu", ["python", "c", "pil"])
+def test_a_vehicle_run_is_replayed_with_the_calibration_its_ecu_ran(vehicle_log, tmp_path, capsys, ecu):
+    """``hil run --model vehicle`` runs the ECU on calibration ``vehicle``: so does its replay."""
+    from hil.port import pil
+
+    if ecu != "python":
+        reason = build_c.zig_missing_reason() or (pil.missing_reason() if ecu == "pil" else None)
+        if reason is not None:
+            pytest.skip(reason)
+    stats = json.loads((vehicle_log.parent / "ecu_stats.json").read_text())
+    assert stats["calibration"] == "vehicle"
+    out_json = tmp_path / "r.json"
+    argv = ["replay", str(vehicle_log), "--ecu", ecu, "--build-dir", str(tmp_path / "build")]
+    rc, out, err = _run([*argv, "--json", str(out_json)], capsys)
+    assert rc == 0, out + err
+    r = json.loads(out_json.read_text())
+    assert r["calibration"] == "vehicle" and r["calibration_source"] == "run"
+    assert r["recorded_with"]["calibration_digest"] == stats["calibration_digest"]
+    n_cmd = sum(" 101##" in ln for ln in _lines(vehicle_log))
+    assert r["commands"] == {"compared": n_cmd, "matching": n_cmd, "differing": 0}
+    assert r["status"]["matching"] == r["status"]["compared"] > 0
+    assert not any("calibration" in note for note in r["notes"]) and "warning" not in err
+
+
+def test_a_calibration_given_that_is_not_the_runs_is_honoured_with_a_warning(vehicle_log, tmp_path, capsys):
+    out_json = tmp_path / "r.json"
+    rc, out, err = _run(
+        ["replay", str(vehicle_log), "--calibration", "paper", "--json", str(out_json)], capsys
+    )
+    r = json.loads(out_json.read_text())
+    assert rc == 3 and r["verdict"] == "different"  # the paper's damper map is not the vehicle's
+    assert r["calibration"] == "paper" and r["calibration_source"] == "given"
+    warning = [ln for ln in err.splitlines() if ln.startswith("hil replay: warning: ")]
+    assert len(warning) == 1 and "calibration 'vehicle'" in warning[0] and "'paper'" in warning[0]
+    assert r["calibration_warning"] in warning[0] and f"note: {r['calibration_warning']}" in out
+    # the run's own calibration, given explicitly, is no warning
+    rc, _, err = _run(["replay", str(vehicle_log), "--calibration", "vehicle"], capsys)
+    assert rc == 0 and "warning" not in err
+
+
+def _log_with_stats(log: Path, tmp_path: Path, stats: dict | None) -> Path:
+    copy = tmp_path / "can.log"
+    copy.write_bytes(log.read_bytes())
+    if stats is not None:
+        (tmp_path / "ecu_stats.json").write_text(json.dumps(stats))
+    return copy
+
+
+def test_a_run_whose_calibration_file_is_gone_is_not_reproducible(lockstep_log, tmp_path, capsys):
+    gone = tmp_path / "gone" / "calibration_mine.py"
+    log = _log_with_stats(lockstep_log, tmp_path, {"ecu": "python", "calibration": str(gone)})
+    out_json = tmp_path / "r.json"
+    rc, out, err = _run(["replay", str(log), "--json", str(out_json)], capsys)
+    assert rc == 4, out + err
+    last = out.strip().splitlines()[-1]
+    assert last.startswith("verdict: not reproducible: ") and str(gone) in last and "--calibration" in last
+    r = json.loads(out_json.read_text())
+    assert r["verdict"] == "not reproducible" and not r["reproducible"] and str(gone) in r["refused"]
+    # replaying it with another calibration, asked for, is honoured with a warning
+    rc, _, err = _run(["replay", str(log), "--calibration", "paper"], capsys)
+    assert rc == 0 and f"calibration '{gone}'" in err
+
+
+def test_a_run_on_a_calibration_file_replays_with_that_file(lockstep_log, tmp_path):
+    from firmware_py import calibration_vehicle
+
+    mine = tmp_path / "cal" / "calibration_mine.py"
+    mine.parent.mkdir()
+    mine.write_text(Path(calibration_vehicle.__file__).read_text())  # not the paper's the run ran
+    log = _log_with_stats(lockstep_log, tmp_path, {"ecu": "python", "calibration": str(mine)})
     r = rp.replay(log)
-    assert r["recorded_with"] == {"ecu": "c", "calibration": "vehicle", "calibration_digest": None}
-    assert r["calibration"] == "paper"
-    assert any("--calibration vehicle" in note for note in r["notes"])
+    assert r["calibration"] == str(mine) and r["calibration_source"] == "run"
+    assert r["verdict"] == "different"
+    mine.write_text(Path(cal.__file__).read_text())
+    assert rp.replay(log)["verdict"] == "match"
+
+
+def test_tables_changed_since_the_run_and_a_log_without_stats_are_noted(lockstep_log, tmp_path):
+    stats = json.loads((lockstep_log.parent / "ecu_stats.json").read_text())
+    assert stats["calibration"] == "paper"
     assert not any("calibration" in note for note in rp.replay(lockstep_log)["notes"])
+    log = _log_with_stats(lockstep_log, tmp_path, {**stats, "calibration_digest": "0123456789abcdef"})
+    r = rp.replay(log)
+    assert r["verdict"] == "match" and r["calibration"] == "paper"
+    assert any("0123456789abcdef" in note and stats["calibration_digest"] in note for note in r["notes"])
+    (tmp_path / "ecu_stats.json").unlink()
+    r = rp.replay(log)
+    assert r["calibration_source"] == "default" and r["calibration"] == "paper"
+    assert any("no ecu_stats.json" in note for note in r["notes"])
 
 
 def test_frames_the_bus_refuses_are_counted_and_exit_1(bus_dir, tmp_path, capsys):

@@ -4,7 +4,10 @@
 command and status frame matches what the firmware computes from the recorded inputs, 3
 when any differs, 4 when the log cannot be replayed faithfully (a log that does not start
 at the ECU's reset, ECU frames missing from a realtime log, a difference at or after a
-realtime frame placed by assumption: the report says which and from where), 2 on bad input.
+realtime frame placed by assumption, a run whose calibration cannot be loaded any more: the
+report says which and from where), 2 on bad input. The firmware runs the calibration the
+run's ECU ran (``ecu_stats.json`` beside the log) unless ``--calibration`` names another,
+which is honoured with a warning.
 ``hil replay LOG --bus`` plays the log onto a bus: 0 when every frame was sent, 1 when
 some could not be, 2 on bad input.
 """
@@ -13,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from hil.errors import CliError
@@ -45,19 +49,20 @@ def _do_replay(args: argparse.Namespace) -> int:
     if given:
         raise CliError(f"--{given[0].replace('_', '-')} is an option of --bus")
     from hil.port import replay as rp
-    from hil.twin.calibration import DEFAULT_CALIBRATION
 
     try:
         result = rp.replay(
             args.log,
             ecu=args.ecu or "python",
-            calibration=args.calibration or DEFAULT_CALIBRATION,
+            calibration=args.calibration,
             build_dir=args.build_dir,
             mode=args.mode or rp.AUTO,
             channel=args.log_channel,
         )
     except rp.ReplayInputError as exc:
         raise CliError(str(exc)) from exc
+    if result.get("calibration_warning"):
+        print(f"hil replay: warning: {result['calibration_warning']}", file=sys.stderr)
     print(rp.format_result(result))
     if args.json is not None:
         _write_json(args.json, result)
@@ -137,7 +142,9 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
         "--calibration",
         default=None,
         metavar="NAME|PATH.py",
-        help=f"the firmware's calibration, as hil-ecu --calibration (default {DEFAULT_CALIBRATION})",
+        help="the firmware's calibration, as hil-ecu --calibration (default: the one the run's ECU ran, "
+        f"as ecu_stats.json beside the log names it; {DEFAULT_CALIBRATION} when there is none). One that "
+        "is not the run's is replayed as asked, with a warning",
     )
     parser.add_argument(
         "--mode",

@@ -672,12 +672,85 @@ class _Tally:
         return {"compared": self.compared, "matching": self.matching, "differing": self.differing}
 
 
+def choose_calibration(recorded: dict | None, calibration: str | None = None) -> dict:
+    """The calibration to replay a run with, and what the result says of the choice.
+
+    ``recorded`` is :func:`recorded_firmware`'s answer for the log, ``calibration`` the one
+    asked for (``--calibration``), None for the run's. Returns ``spec`` (what to load, None
+    when the run's cannot be had), ``source`` (``run``: the one ``ecu_stats.json`` names;
+    ``given``: the one asked for; ``default``: :data:`DEFAULT_CALIBRATION`, the log having
+    no ``ecu_stats.json`` beside it), ``refused`` (why the run cannot be reproduced, or None)
+    and ``notes``. A calibration asked for is honoured, with a warning (``warning``) when it
+    is not the run's: a difference is then the calibration's as much as the firmware's.
+    """
+    from hil.twin.calibration import DEFAULT_CALIBRATION, CalibrationError, load_calibration
+
+    choice = {"spec": None, "source": None, "refused": None, "warning": None, "notes": []}
+    if calibration is not None:
+        choice.update(spec=calibration, source="given")
+        if recorded is not None and recorded.get("calibration") is not None:
+            try:
+                asked = load_calibration(calibration)
+            except CalibrationError:
+                return choice  # open_firmware says why, in one line
+            ran, digest = recorded["calibration"], recorded.get("calibration_digest")
+            if asked.name != ran or (digest is not None and asked.digest != digest):
+                ran_text = f"{ran!r}" + (f" (tables {digest})" if digest else "")
+                choice["warning"] = (
+                    f"the run's {ECU_STATS_NAME} says its ECU ran calibration {ran_text}; replayed with "
+                    f"--calibration {asked.name!r} (tables {asked.digest}) as asked: a difference may be "
+                    "the calibration's"
+                )
+        return choice
+    if recorded is None or recorded.get("calibration") is None:
+        choice.update(spec=DEFAULT_CALIBRATION, source="default")
+        choice["notes"].append(
+            f"no {ECU_STATS_NAME} beside the log says which calibration the run's ECU ran: replayed with "
+            f"the default, {DEFAULT_CALIBRATION!r} (--calibration NAME|PATH.py for another)"
+        )
+        return choice
+    ran, digest = str(recorded["calibration"]), recorded.get("calibration_digest")
+    try:
+        found = load_calibration(ran)
+    except CalibrationError as exc:
+        choice.update(source="run")
+        choice["refused"] = (
+            f"the run's {ECU_STATS_NAME} says its ECU ran calibration {ran!r}"
+            + (f" (tables {digest})" if digest else "")
+            + f", which cannot be loaded here ({exc}); --calibration NAME|PATH.py replays with another"
+        )
+        return choice
+    choice.update(spec=ran, source="run")
+    if digest is not None and found.digest != digest:
+        choice["notes"].append(
+            f"calibration {ran!r} has other tables than the run's ({found.digest} now, {digest} in the "
+            f"run's {ECU_STATS_NAME}): the change is part of what is replayed"
+        )
+    return choice
+
+
+def _refused_result(path, schedule: Schedule, ecu: str, recorded: dict | None, reason: str) -> dict:
+    return {
+        "log": str(path),
+        "channel": schedule.channel,
+        "mode": schedule.mode,
+        "ecu": ecu,
+        "calibration": None,
+        "calibration_source": "run",
+        "recorded_with": recorded,
+        "refused": reason,
+        "notes": [],
+        "reproducible": False,
+        "verdict": "not reproducible",
+    }
+
+
 def replay(
     path,
     firmware=None,
     *,
     ecu: str = "python",
-    calibration: str = "paper",
+    calibration: str | None = None,
     build_dir: Path | None = None,
     mode: str = AUTO,
     channel: str | None = None,
@@ -688,29 +761,40 @@ def replay(
     ``firmware`` is any object with ``ecu_init()`` and ``ecu_step(state, frames)``; None
     opens the one the ECU node runs with ``--ecu ECU --calibration CALIBRATION``
     (:func:`open_firmware`; the Python firmware reads ``firmware_py.calibration`` when
-    ``ecu_init`` runs, so a constant patched before is the change replayed). Raises
-    :class:`ReplayInputError` (one line). Keys: ``frames`` (in the log, replayed, ignored,
-    trailing), ``ticks_replayed``, ``timer_runs``, ``commands`` and ``status`` (compared,
-    matching, differing), ``commands_recorded``, ``ticks_without_command``,
-    ``max_abs_diff_ma`` per corner, ``signals_differing`` (commands in which each signal
-    differs), ``first_difference`` and ``first_status_difference`` (tick, corner, both
-    frames decoded, the run's input frames decoded), ``ambiguity``, ``assumed``,
-    ``recorded_with`` (``ecu_stats.json`` beside the log), ``notes``, ``reproducible`` and
-    ``verdict`` (``match``, ``different``, ``not reproducible``).
+    ``ecu_init`` runs, so a constant patched before is the change replayed).
+    ``calibration`` None replays with the calibration the run's ECU ran, as
+    ``ecu_stats.json`` beside the log names it (:func:`choose_calibration`); when that one
+    cannot be loaded any more, nothing is replayed and the verdict is ``not reproducible``
+    (``refused`` says why). Raises :class:`ReplayInputError` (one line). Keys: ``frames``
+    (in the log, replayed, ignored, trailing), ``ticks_replayed``, ``timer_runs``,
+    ``commands`` and ``status`` (compared, matching, differing), ``commands_recorded``,
+    ``ticks_without_command``, ``max_abs_diff_ma`` per corner, ``signals_differing``
+    (commands in which each signal differs), ``first_difference`` and
+    ``first_status_difference`` (tick, corner, both frames decoded, the run's input frames
+    decoded), ``ambiguity``, ``assumed``, ``calibration`` and ``calibration_source``
+    (``run``, ``given``, ``default``), ``calibration_warning`` (a calibration given that is
+    not the run's), ``recorded_with`` (``ecu_stats.json`` beside the log), ``notes``,
+    ``reproducible`` and ``verdict`` (``match``, ``different``, ``not reproducible``).
     """
     frames, log_channel = read_log(path, channel)
     schedule = schedule_log(frames, mode, path)
     schedule.channel = log_channel
     recorded = recorded_firmware(path)
     opened = firmware is None
-    fw = open_firmware(ecu, calibration, build_dir) if opened else firmware
+    choice = choose_calibration(recorded, calibration) if opened else None
+    if choice is not None and choice["refused"] is not None:
+        return _refused_result(path, schedule, ecu, recorded, choice["refused"])
+    fw = open_firmware(ecu, choice["spec"], build_dir) if opened else firmware
     replayed_calibration = getattr(getattr(fw, "calibration", None), "name", None)
-    if recorded is not None and replayed_calibration is not None:
+    if choice is not None:
+        schedule.notes.extend(choice["notes"])
+        if choice["warning"] is not None:
+            schedule.notes.append(choice["warning"])
+    elif recorded is not None and replayed_calibration is not None:
         if recorded["calibration"] != replayed_calibration:
             schedule.notes.append(
                 f"the run's {ECU_STATS_NAME} says its ECU ran calibration {recorded['calibration']!r}; "
-                f"replayed with {replayed_calibration!r} (--calibration {recorded['calibration']} replays "
-                "the run's)"
+                f"the firmware given runs {replayed_calibration!r}"
             )
     try:
         result = run_schedule(
@@ -720,6 +804,8 @@ def replay(
         if opened:
             fw.close()
     result["calibration"] = replayed_calibration
+    result["calibration_source"] = None if choice is None else choice["source"]
+    result["calibration_warning"] = None if choice is None else choice["warning"]
     result["recorded_with"] = recorded
     return result
 
@@ -851,6 +937,11 @@ def first_difference_tick(r: dict) -> int | None:
 
 def format_result(r: dict) -> str:
     """The text report of :func:`replay` (every sentence from the result)."""
+    if r.get("refused"):
+        return (
+            f"replay of {r['log']} ({r['mode']} log, channel {r['channel']}) with the {r['ecu']} firmware\n"
+            f"verdict: not reproducible: {r['refused']}"
+        )
     c, s = r["commands"], r["status"]
     lines = [
         f"replay of {r['log']} ({r['mode']} log, channel {r['channel']}) with the {r['ecu']} firmware"
