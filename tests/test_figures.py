@@ -34,6 +34,38 @@ def pitch_runs():
     return passive, semi
 
 
+SHORT_BUMP = """name = "short_bump"
+duration_s = 0.6
+speed_kmh = 20.0
+
+[[bump]]
+track = "left"
+front_axle_arrival_s = 0.1
+length_m = 0.40
+height_m = 0.075
+"""
+
+
+@pytest.mark.parametrize(("law", "label"), [("groundhook", "groundhook"), ("sh_add", "SH-ADD")])
+def test_the_force_tracking_legend_names_the_law_of_the_run(kept, tmp_path, law, label):
+    from hil.control.family import CONTROLLERS
+
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT_BUMP)
+    damper = damper_for("paper")
+    semi = run_mil(load_scenario(path), CONTROLLERS[law](damper.characteristic_curves()), damper=damper)
+    assert semi.controller == law
+    figures.force_tracking(semi, tmp_path, "hil sim")
+    fig = kept[0]
+    for ax, c in zip(fig.axes, range(4), strict=True):
+        desired = next(line for line in ax.get_lines() if line.get_label().startswith("desired"))
+        assert desired.get_label() == f"desired ({label})"
+        assert (desired.get_ydata() == semi.desired_force_n[:, c]).all()
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend[0] == f"desired ({label})" and not any("skyhook)" in t for t in legend)
+    assert fig._suptitle.get_text().endswith(f"force tracking, {label}")
+
+
 def _panels(fig):
     return [ax for ax in fig.axes if ax.get_ylabel()]
 

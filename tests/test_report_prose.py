@@ -70,3 +70,89 @@ def test_the_hil_paragraph_reports_the_run_it_has(paper_summary):
     s["scenarios"]["roll"]["hil"] = {"frames_total": 11005, "plant": plant}
     (para,) = explain.hil_timing(s)
     assert "roll: 11005 frames in realtime mode, 3 late commands and 1 missed deadlines in 5001 ticks" in para
+
+
+def _as_run_of(summary: dict, controller: str | None = None, model: str | None = None) -> dict:
+    s = copy.deepcopy(summary)
+    if controller is not None:
+        s["config"]["controller"] = controller
+    if model is not None:
+        for block in s["scenarios"].values():
+            block["model"] = model
+    return s
+
+
+@pytest.mark.parametrize("controller", ["reference", "firmware", "firmware over CAN (lockstep)"])
+def test_the_papers_controller_on_the_papers_model_is_a_reproduction(paper_summary, controller, tmp_path):
+    from hil.analysis.report import write_report
+
+    s = _as_run_of(paper_summary, controller)
+    assert explain.title(s) == "Passive vs semi-active ride: our reproduction beside the paper"
+    (para,) = explain.what_this_run_is(s)
+    assert para.startswith("**A reproduction.**") and "roll, pitch and combined tests" in para
+    assert "We keep the paper's law and gains" in explain.explanations(s)
+    write_report(s, tmp_path / "report.md")
+    assert "(groundhook)" not in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.parametrize(
+    ("controller", "model", "law", "why"),
+    [
+        ("groundhook", None, "groundhook", "its controller is not the paper's modified skyhook"),
+        ("sh_add", None, "SH-ADD", "its controller is not the paper's modified skyhook"),
+        ("reference", "vehicle", "the paper's modified skyhook", "its plant is not the paper's car"),
+        (
+            "hybrid",
+            "vehicle",
+            "hybrid skyhook-groundhook",
+            "its controller is not the paper's modified skyhook",
+        ),
+    ],
+)
+def test_another_law_or_model_is_compared_beside_the_paper_as_what_it_is(
+    paper_summary, controller, model, law, why, tmp_path
+):
+    from hil.analysis.report import write_report
+
+    s = _as_run_of(paper_summary, controller, model)
+    agree_or_not = s["scenarios"]["roll"]["improvement_pct"]
+    agree_or_not["heave"] = -abs(agree_or_not["heave"])  # a sign the paper's heave does not have
+    title = explain.title(s)
+    assert "reproduction" not in title and law in title and "beside the paper's modified skyhook" in title
+    assert f"`{model or 'paper'}` model" in title
+    (para,) = explain.what_this_run_is(s)
+    assert para.startswith("**Not a reproduction.**") and why in para
+    assert explain.law_text(controller) in para
+    text = explain.explanations(s)
+    assert "We keep the paper's law and gains and do not tune" not in text
+    assert f"**Where {law} on the `{model or 'paper'}` model agrees with the paper.**" in text
+    if controller != "reference":
+        assert f"The paper ran its modified skyhook, not {law}" in text
+    if model is not None:
+        assert f"the `{model}` model is not the paper's car" in text
+    write_report(s, tmp_path / "report.md")
+    report = (tmp_path / "report.md").read_text()
+    assert report.startswith(f"# {title}\n") and "our reproduction" not in report
+    assert para in report
+    if controller != "reference":
+        assert f"| semi-active: ours ({explain.law_label(controller)}) |" in report
+        assert f"| desired force ({explain.law_label(controller)}) |" in report
+
+
+def test_a_run_of_no_paper_test_is_compared_with_nothing(paper_summary):
+    s = {"config": {"controller": "reference"}, "scenarios": {"mine": paper_summary["scenarios"]["roll"]}}
+    assert (
+        explain.title(s) == "Passive vs semi-active ride: the paper's modified skyhook on the `paper` model"
+    )
+    (para,) = explain.what_this_run_is(s)
+    assert para.startswith("**No paper test.**") and "nothing here is compared with the paper" in para
+
+
+def test_the_damper_named_in_the_currents_paragraph_is_the_runs(paper_summary):
+    (para,) = explain.currents_and_forces(paper_summary)
+    assert "the paper's damper curves are not published" in para
+    s = copy.deepcopy(paper_summary)
+    for block in s["scenarios"].values():
+        block["damper"]["design"] = "vehicle"
+    (para,) = explain.currents_and_forces(s)
+    assert "our `vehicle` damper is another design than the paper's" in para

@@ -24,6 +24,118 @@ ROW_NAMES = {
     "pitch_angle": "pitch angle",
 }
 RIDE_BAND_TEXT = "0-2 Hz"
+PAPER_MODEL = "paper"
+
+_MODIFIED_SKYHOOK = "the paper's modified skyhook (eq 36) with its current generator (eq 35)"
+#: What each controller of a run is, by the name the run records (``summary.json``'s
+#: ``config.controller``, or a :class:`hil.sim.mil.RunResult`'s ``controller``): a short
+#: name (figure legends, table headers) and what the prose calls it. The paper's own law is
+#: ``reference`` (its controller's run name ``semi_active``, ``skyhook_modified`` in the
+#: family) and ``firmware`` (SIL; ``firmware over CAN (...)`` for a HIL run).
+LAWS = {
+    "reference": ("modified skyhook", f"{_MODIFIED_SKYHOOK}, float64"),
+    "semi_active": ("modified skyhook", f"{_MODIFIED_SKYHOOK}, float64"),
+    "skyhook_modified": ("modified skyhook", f"{_MODIFIED_SKYHOOK}, float64"),
+    "firmware": ("modified skyhook, integer firmware", f"{_MODIFIED_SKYHOOK}, in the integer firmware"),
+    "skyhook_onoff": ("on-off skyhook", "the on-off skyhook of Karnopp, Crosby & Harwood 1974"),
+    "skyhook_continuous": ("continuous skyhook", "the continuous skyhook of Karnopp, Crosby & Harwood 1974"),
+    "groundhook": ("groundhook", "the groundhook of Valasek et al. 1997"),
+    "hybrid": ("hybrid skyhook-groundhook", "the hybrid skyhook-groundhook of Goncalves & Ahmadian 2003"),
+    "add": ("ADD", "the acceleration-driven damper (ADD) of Savaresi, Silani & Bittanti 2005"),
+    "sh_add": ("SH-ADD", "the mixed skyhook-ADD of Savaresi & Spelta 2007"),
+    "passive_soft": ("fixed 0 A, the map's force", "the MR damper held at 0 A (a passive damper)"),
+    "passive_firm": ("fixed 1 A, the map's force", "the MR damper held at 1 A (a passive damper)"),
+    "passive_hard": ("fixed 3 A, the map's force", "the MR damper held at 3 A (a passive damper)"),
+}
+PAPER_LAW_NAMES = frozenset({"reference", "semi_active", "skyhook_modified", "firmware"})
+HIL_CONTROLLER_PREFIX = "firmware over CAN"
+
+
+def _law_key(controller: str) -> str:
+    return "firmware" if controller.startswith(HIL_CONTROLLER_PREFIX) else controller
+
+
+def is_paper_law(controller: str) -> bool:
+    """True when ``controller`` (a run's recorded controller name) is the paper's modified skyhook."""
+    return _law_key(controller) in PAPER_LAW_NAMES
+
+
+def law_label(controller: str) -> str:
+    """The short name of a run's controller (a legend, a column): the law, or the name itself."""
+    return LAWS.get(_law_key(controller), (f"`{controller}`",))[0]
+
+
+def law_text(controller: str) -> str:
+    """What the prose calls a run's controller."""
+    return LAWS.get(_law_key(controller), (None, f"the `{controller}` controller"))[1]
+
+
+def run_kind(summary: dict) -> dict:
+    """What a run is beside the paper, from its summary: its ``controller`` and whether that
+    is the paper's law (``paper_law``), the plant ``models`` it ran, the ``paper_tests`` it
+    ran of the paper's three, and ``reproduction``: the paper's controller on the paper's
+    model in at least one of the paper's tests, and nothing else."""
+    controller = summary.get("config", {}).get("controller", "reference")
+    models = sorted({b.get("model", PAPER_MODEL) for b in summary["scenarios"].values()})
+    tests = [n for n in summary["scenarios"] if n in PAPER_TABLES]
+    paper_law = is_paper_law(controller)
+    return {
+        "controller": controller,
+        "paper_law": paper_law,
+        "models": models,
+        "paper_tests": tests,
+        "reproduction": paper_law and models == [PAPER_MODEL] and bool(tests),
+    }
+
+
+def _models_text(models: list[str]) -> str:
+    return _join([f"`{m}`" for m in models]) + f" model{'s' if len(models) > 1 else ''}"
+
+
+def _this_car(kind: dict) -> str:
+    """``groundhook on the `vehicle` model``: the semi-active car of a run that is no reproduction."""
+    law = "the paper's modified skyhook" if kind["paper_law"] else law_label(kind["controller"])
+    return f"{law} on the {_models_text(kind['models'])}"
+
+
+def title(summary: dict) -> str:
+    """The report's title: a reproduction only for the paper's controller on the paper's model."""
+    kind = run_kind(summary)
+    if kind["reproduction"]:
+        return "Passive vs semi-active ride: our reproduction beside the paper"
+    if not kind["paper_tests"]:
+        return f"Passive vs semi-active ride: {_this_car(kind)}"
+    return f"Passive vs semi-active ride: {_this_car(kind)}, beside the paper's modified skyhook on its car"
+
+
+def what_this_run_is(summary: dict) -> list[str]:
+    """One paragraph: what the semi-active car of the run is, and what the paper's columns are to it."""
+    kind = run_kind(summary)
+    law = law_text(kind["controller"])
+    tests = _join(kind["paper_tests"])
+    if kind["reproduction"]:
+        return [
+            f"**A reproduction.** The semi-active car runs {law} on the `paper` model, as the paper "
+            f"does: the columns 'ours' of the {tests} test{'s' if len(kind['paper_tests']) > 1 else ''} "
+            "reproduce the paper's, and a difference from them is one of the reproduction."
+        ]
+    if not kind["paper_tests"]:
+        return [
+            f"**No paper test.** The semi-active car runs {law} on the {_models_text(kind['models'])}, "
+            "on roads the paper did not run: nothing here is compared with the paper."
+        ]
+    differs = []
+    if not kind["paper_law"]:
+        differs.append("its controller is not the paper's modified skyhook")
+    if kind["models"] != [PAPER_MODEL]:
+        differs.append("its plant is not the paper's car")
+    return [
+        f"**Not a reproduction.** The semi-active car runs {law} on the {_models_text(kind['models'])}: "
+        f"{_join(differs)}. The columns 'paper' are the paper's modified skyhook on the paper's car, the "
+        f"columns 'ours' this run's {_this_car(kind)}; in the {tests} "
+        f"test{'s' if len(kind['paper_tests']) > 1 else ''} they are compared as two different "
+        "semi-active cars, and a difference between them is no error of a reproduction."
+    ]
 
 
 def _span(values, fmt: str = ".0f", unit: str = "") -> str:
@@ -101,16 +213,35 @@ def directions(summary: dict) -> list[str]:
         same = all((o > 0) == (p > 0) for o, p in pairs)
         text = f"{ROW_NAMES[metric]} {_span(ours, '.0f', ' %')} against {_span(paper, '.0f', ' %')}"
         (agree if same else disagree).append(text)
+    kind = run_kind(summary)
+    car = "the semi-active car" if kind["reproduction"] else _this_car(kind)
     out = []
     if agree:
         out.append(
-            "**Where the semi-active car agrees with the paper.** The improvement has the paper's sign "
+            f"**Where {car} agrees with the paper.** The improvement has the paper's sign "
             f"in every paper test for {_join(agree)} (ours against the paper's; positive = better)."
         )
     if disagree:
+        if kind["reproduction"]:
+            why = "We keep the paper's law and gains and do not tune them toward its numbers."
+        elif kind["paper_law"]:
+            why = (
+                f"We keep the paper's law and gains; the {_models_text(kind['models'])} is not the paper's "
+                "car, and a sign that differs is a difference between the two cars."
+            )
+        elif kind["models"] == [PAPER_MODEL]:
+            why = (
+                f"The paper ran its modified skyhook, not {law_label(kind['controller'])}: a sign that "
+                "differs is a difference between the two laws."
+            )
+        else:
+            why = (
+                f"The paper ran its modified skyhook, not {law_label(kind['controller'])}, and the "
+                f"{_models_text(kind['models'])} is not the paper's car: a sign that differs is a "
+                "difference between the two laws and the two cars."
+            )
         out.append(
-            "**Where it does not.** The sign differs in at least one test for "
-            f"{_join(disagree)}. We keep the paper's law and gains and do not tune them toward its numbers."
+            f"**Where it does not.** The sign differs in at least one test for {_join(disagree)}. {why}"
         )
     return out
 
@@ -193,13 +324,26 @@ def currents_and_forces(summary: dict) -> list[str]:
     pfmin = [PAPER_RANGES[n]["damper_force_n"][0] for n in blocks]
     pfmax = [PAPER_RANGES[n]["damper_force_n"][1] for n in blocks]
     pcur = [PAPER_RANGES[n]["current_a"][1] for n in blocks]
+    kind = run_kind(summary)
+    designs = sorted({b["damper"]["design"] for b in blocks.values() if "damper" in b})
+    ours = [d for d in designs if d != PAPER_MODEL]
+    if ours:
+        why = (
+            f"our {_join([f'`{d}`' for d in ours])} damper is another design than the paper's, so the "
+            "current needed for a given force differs (docs/mr_damper.md)"
+        )
+    else:
+        why = (
+            "the paper's damper curves are not published, so the current needed for a given force "
+            "differs (docs/mr_damper.md)"
+        )
+    under = "" if kind["reproduction"] else f" ({_this_car(kind)})"
     return [
-        "**Currents and forces.** Our semi-active damper forces reach "
+        f"**Currents and forces.** Our semi-active damper forces{under} reach "
         f"{_span(fmin, '.0f')} N in rebound and {_span(fmax, '.0f')} N in compression (the paper: "
         f"{_span(pfmin, '.0f')} N and {_span(pfmax, '.0f')} N), at damper speeds up to "
         f"{_span(vel, '.1f', ' m/s')}. Our peak coil currents are {_span(cur, '.2f', ' A')}, the paper's "
-        f"{_span(pcur, '.2f', ' A')}: the paper's damper curves are not published, so the current "
-        "needed for a given force differs (docs/mr_damper.md)."
+        f"{_span(pcur, '.2f', ' A')}: {why}."
     ]
 
 

@@ -11,6 +11,7 @@ matplotlib.use("Agg")  # files only; never opens a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hil.analysis.explain import law_label  # noqa: E402
 from hil.analysis.metrics import (  # noqa: E402
     RIDE_BAND_HZ,
     RMS_METRICS,
@@ -93,18 +94,20 @@ def body_motion(passive: RunResult, semi: RunResult, out_dir: Path, command: str
 
 
 def force_tracking(semi: RunResult, out_dir: Path, command: str) -> Path:
-    """Desired vs produced damper force per corner (Figs 14, 18, 23)."""
+    """Desired vs produced damper force per corner (Figs 14, 18, 23); the legend and the title
+    name the law that asked for the force (the run's controller, :func:`hil.analysis.explain.law_label`)."""
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     t = semi.col("t")
     force = semi.corners("damper_force")
+    law = law_label(semi.controller)
     for c, ax in enumerate(axes):
-        ax.plot(t, semi.desired_force_n[:, c], "--", lw=0.9, label="desired (skyhook)")
+        ax.plot(t, semi.desired_force_n[:, c], "--", lw=0.9, label=f"desired ({law})")
         ax.plot(t, force[:, c], "-", lw=0.9, label="produced (MR damper)")
         ax.set_ylabel(f"{CORNERS[c]} [N]")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{semi.scenario} test: force tracking")
+    fig.suptitle(f"{semi.scenario} test: force tracking, {law}")
     fig.tight_layout(rect=(0, 0.02, 1, 0.98))
     _footer(fig, command)
     return _save(fig, out_dir / f"{semi.scenario}_force_tracking.png")

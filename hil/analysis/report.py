@@ -123,11 +123,16 @@ def _fmt(x, digits=4) -> str:
     return f"{x:.{digits}g}"
 
 
-def _table_rows(name: str, block: dict) -> list[str]:
+def _table_rows(name: str, block: dict, law: str = "modified skyhook") -> list[str]:
+    """Table 1-3 beside ours; the semi-active columns name their laws when ours is not the paper's."""
     paper = PAPER_TABLES.get(name, {})
+    paper_law = explain.law_label("reference")
+    semi_paper, semi_ours = "semi-active: paper", "semi-active: ours"
+    if law != paper_law:
+        semi_paper, semi_ours = f"{semi_paper} ({paper_law})", f"{semi_ours} ({law})"
     rows = [
-        "| metric (our unit) | passive: paper | passive: ours | semi-active: paper "
-        "| semi-active: ours | improvement %: paper | improvement %: ours | difference (pp) |",
+        f"| metric (our unit) | passive: paper | passive: ours | {semi_paper} "
+        f"| {semi_ours} | improvement %: paper | improvement %: ours | difference (pp) |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for metric in RMS_METRICS:
@@ -151,7 +156,7 @@ def _table_rows(name: str, block: dict) -> list[str]:
     return rows
 
 
-def _ranges_rows(name: str, block: dict) -> list[str]:
+def _ranges_rows(name: str, block: dict, law: str = "modified skyhook") -> list[str]:
     s = block["semi_active"]
     paper = PAPER_RANGES.get(name)
     rows = [
@@ -173,7 +178,7 @@ def _ranges_rows(name: str, block: dict) -> list[str]:
     ]
     if "desired_force_n" in s:
         d = s["desired_force_n"]
-        rows.append(f"| desired (skyhook) force | n/a | {d['min']:.0f} .. {d['max']:.0f} N |")
+        rows.append(f"| desired force ({law}) | n/a | {d['min']:.0f} .. {d['max']:.0f} N |")
     return rows
 
 
@@ -418,8 +423,9 @@ def _damper_line(block: dict) -> str:
 def write_report(summary: dict, path: Path) -> None:
     """``report.md`` of a summary: verdict, tables per scenario, then the computed explanations."""
     cfg = summary["config"]
+    law = explain.law_label(cfg["controller"])
     lines = [
-        "# Passive vs semi-active ride: our reproduction beside the paper",
+        f"# {explain.title(summary)}",
         "",
         f"Produced by `{cfg['command']}`. Model: 7-DOF full car, Appendix A parameters; "
         f"RK4, {cfg['n_substeps']} sub-steps per {1e3 * cfg['period_s']:.0f} ms control period; "
@@ -429,6 +435,8 @@ def write_report(summary: dict, path: Path) -> None:
         "(m, rad, s); the paper prints none. Improvement % = 100 (passive RMS - semi-active RMS) / "
         "passive RMS: positive means the semi-active car is better, negative worse.",
         "",
+        *explain.what_this_run_is(summary),
+        "",
     ]
     if "validity" in summary:
         lines += _verdict_rows(summary["validity"]) + [""]
@@ -436,8 +444,8 @@ def write_report(summary: dict, path: Path) -> None:
         lines += [f"## {name} test", "", block.get("description", ""), ""]
         if "damper" in block:
             lines += [_damper_line(block), ""]
-        lines += _table_rows(name, block) + [""]
-        lines += ["Ranges:", ""] + _ranges_rows(name, block) + [""]
+        lines += _table_rows(name, block, law) + [""]
+        lines += ["Ranges:", ""] + _ranges_rows(name, block, law) + [""]
         resolution = block["semi_active"].get("spectrum_resolution_hz")
         heading = "Energy-spectrum peaks"
         if resolution:
