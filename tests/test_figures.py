@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from hil.analysis import figures
@@ -117,3 +118,121 @@ def test_the_hil_figure_labels_its_axes_and_keeps_text_off_the_bars(kept, tmp_pa
     assert ax1.get_ylabel() == "frames in the log" and ax2.get_ylabel() == "commands"
     assert ax1.get_xlabel() == "ECU receive errors: crc_error 2"
     assert not ax1.texts  # nothing written over the bars
+
+
+def _hil_stats(mode: str, late: int, missed: int, ticks_done: int) -> dict:
+    return {
+        "frames": {"PLANT_SENSORS": ticks_done + 1, "ECU_DAMPER_CMD": ticks_done + 1},
+        "plant": {
+            "commands_rejected": {"crc": 0, "counter": 0, "length": 0, "range": 0},
+            "late_commands": late,
+            "missed_deadlines": missed,
+            "ticks_done": ticks_done,
+            "mode": mode,
+            "command_latency_s": {
+                "histogram_us": [5, 3],
+                "histogram_edges_us": [0, 10, 20],
+                "p50": 8e-6,
+                "p99": 2e-5,
+            },
+        },
+        "ecu": {},
+        "measured_bus_load_pct": 12.5,
+    }
+
+
+def _timing(period_s: float, n: int, late=(), missed=()) -> dict:
+    ticks = np.arange(n)
+    return {
+        "period_s": period_s,
+        "latency_tick": ticks,
+        "latency_us": 100.0 + 10.0 * (ticks % 7),
+        "late_command_ticks": np.asarray(late, dtype=np.int64),
+        "missed_deadline_ticks": np.asarray(missed, dtype=np.int64),
+    }
+
+
+def _fault_spans(ax) -> dict:
+    return {
+        p.get_gid().removeprefix(figures.FAULT_GID + ":"): (p.get_x(), p.get_x() + p.get_width())
+        for p in ax.patches
+        if (p.get_gid() or "").startswith(figures.FAULT_GID)
+    }
+
+
+@pytest.mark.parametrize("period_s", [0.001, 0.002])
+def test_the_hil_figure_draws_the_runs_deadline_and_when_it_was_missed(kept, tmp_path, period_s):
+    stats = _hil_stats("realtime", late=2, missed=3, ticks_done=599)
+    timing = _timing(period_s, 600, late=[40, 41], missed=[100, 250, 251])
+    figures.hil_figure(stats, "roll", tmp_path, "hil run", timing)
+    _, hist, over_time = kept[0].axes[:3]
+    (deadline,) = [line for line in hist.get_lines() if line.get_gid() == "deadline"]
+    assert list(deadline.get_xdata()) == [1e6 * period_s] * 2  # a vertical line at the period, in us
+    (deadline,) = [line for line in over_time.get_lines() if line.get_gid() == "deadline"]
+    assert list(deadline.get_ydata()) == [1e6 * period_s] * 2
+    lines = {line.get_gid(): line for line in over_time.get_lines()}
+    assert list(lines["missed-deadlines"].get_xdata()) == pytest.approx(
+        [100 * period_s, 250 * period_s, 251 * period_s]
+    )
+    assert list(lines["late-commands"].get_xdata()) == pytest.approx([40 * period_s, 41 * period_s])
+    latency = next(line for line in over_time.get_lines() if line.get_label() == "command latency")
+    assert list(latency.get_xdata()) == pytest.approx(list(timing["latency_tick"] * period_s))
+    assert list(latency.get_ydata()) == list(timing["latency_us"])
+    assert "3 missed deadlines in 600 ticks" in over_time.get_title()
+    # the histogram is of the same latencies, the deadline inside its range
+    assert sum(p.get_height() for p in hist.patches) == 600
+    assert hist.get_xlim()[0] < 1e6 * period_s < hist.get_xlim()[1]
+
+
+def test_fault_windows_are_the_faults_ticks():
+    from hil.faults.spec import parse_faults
+
+    faults = parse_faults(
+        ["drop:ECU_DAMPER_CMD@100-150", "kill:ECU@250,restart=30", "freeze:PLANT_SENSORS.BodyVel_FL@500-"]
+    )
+    windows = figures.fault_windows(faults, 600, 0.002)
+    assert [(w["start_tick"], w["end_tick"]) for w in windows] == [(100, 150), (250, 280), (500, 600)]
+    assert [t for w in windows for t in (w["start_s"], w["end_s"])] == pytest.approx(
+        [0.2, 0.3, 0.5, 0.56, 1.0, 1.2]
+    )
+    assert windows[0]["spec"] == faults[0].spec()
+    (kill,) = figures.fault_windows(parse_faults(["kill:ECU@250"]), 600, 0.001)
+    assert (kill["start_tick"], kill["end_tick"]) == (250, 600)  # never restarted: to the end
+
+
+def test_a_fault_run_shades_its_windows_on_every_time_plot(pitch_runs, kept, tmp_path):
+    from hil.faults.spec import parse_faults
+
+    passive, semi = pitch_runs
+    faults = parse_faults(["drop:ECU_DAMPER_CMD@1000-1050", "kill:ECU@2000,restart=200"])
+    n_ticks = semi.trace.shape[0] - 1
+    windows = figures.fault_windows(faults, n_ticks, semi.period_s)
+    expected = {
+        f.spec(): (w["start_tick"] * semi.period_s, w["end_tick"] * semi.period_s)
+        for f, w in zip(faults, windows, strict=True)
+    }
+    assert expected[faults[1].spec()] == pytest.approx((2.0, 2.2))
+    figures.body_motion(passive, semi, tmp_path, "hil run", windows)
+    figures.current(semi, tmp_path, "hil run", windows)
+    figures.hil_figure(
+        _hil_stats("lockstep", 0, 0, n_ticks),
+        "pitch",
+        tmp_path,
+        "hil run",
+        _timing(semi.period_s, n_ticks + 1),
+        windows,
+    )
+    body, cur, hil = kept
+    time_axes = _panels(body) + [ax for ax in cur.axes if ax.get_ylabel()] + [hil.axes[2]]
+    assert len(time_axes) == 5 + 4 + 1
+    for ax in time_axes:
+        spans = _fault_spans(ax)
+        assert spans.keys() == expected.keys()
+        for spec, (x0, x1) in spans.items():
+            assert (x0, x1) == pytest.approx(expected[spec])
+    assert not _fault_spans(hil.axes[0]) and not _fault_spans(hil.axes[1])  # not on the bars or histogram
+    assert faults[0].spec() in body._suptitle.get_text()
+    # a run without faults shades nothing
+    kept.clear()
+    figures.body_motion(passive, semi, tmp_path, "hil sim")
+    assert not any(_fault_spans(ax) for ax in kept[0].axes)

@@ -671,3 +671,35 @@ def test_frames_the_bus_refuses_are_counted_and_exit_1(bus_dir, tmp_path, capsys
     assert rc == 1 and fd_frames > 0
     assert r["send_errors"] == fd_frames and r["frames_sent"] == r["frames_in_log"] - fd_frames
     assert f"{fd_frames} frames could not be sent" in out
+
+
+def test_the_plant_records_each_ticks_latency_for_the_hil_figure(faulted_log, tmp_path, monkeypatch):
+    """A HIL run's plant_stats.json holds the per-tick timing the HIL figure draws, with its faults."""
+    from hil.analysis import figures
+    from hil.analysis.hil_stats import hil_stats, hil_timing
+    from hil.faults.spec import parse_faults
+    from plant.vehicle import CONTROL_PERIOD_S
+
+    run_dir = faulted_log.parent
+    timing = hil_timing(run_dir / "plant_stats.json")
+    stats = hil_stats(faulted_log, run_dir / "plant_stats.json", run_dir / "ecu_stats.json")
+    assert "timing" not in stats["plant"]  # per-tick series stay out of summary.json
+    ticks = timing["latency_tick"]
+    assert timing["period_s"] == CONTROL_PERIOD_S and ticks.size == timing["latency_us"].size > 0
+    assert (ticks[1:] > ticks[:-1]).all() and 0 <= ticks[0] and ticks[-1] <= stats["plant"]["ticks_done"]
+    assert (timing["latency_us"] > 0).all()
+    assert timing["late_command_ticks"].size == stats["plant"]["late_commands"] == 0  # lockstep
+    saved = []
+    monkeypatch.setattr(figures, "_save", lambda fig, path: saved.append(fig) or path)
+    faults = parse_faults(FAULTS)
+    windows = figures.fault_windows(faults, stats["plant"]["ticks_done"], timing["period_s"])
+    figures.hil_figure(stats, "short", tmp_path, "hil run", timing, windows)
+    over_time = saved[0].axes[2]
+    spans = {
+        p.get_gid(): (p.get_x(), p.get_x() + p.get_width())
+        for p in over_time.patches
+        if (p.get_gid() or "").startswith(figures.FAULT_GID)
+    }
+    kill = faults[0]
+    assert spans[f"{figures.FAULT_GID}:{kill.spec()}"] == pytest.approx((0.150, 0.170))  # ticks 150..169
+    assert len(spans) == len(FAULTS)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -21,6 +22,7 @@ from hil.analysis.metrics import (  # noqa: E402
     peak_frequency_hz,
     resolution_hz,
 )
+from hil.faults.spec import KILL  # noqa: E402
 from hil.sim.mil import RunResult  # noqa: E402
 from plant.params import CORNERS  # noqa: E402
 
@@ -56,8 +58,81 @@ def _moving(passive: np.ndarray, semi: np.ndarray) -> bool:
     return bool(np.any(passive != 0.0) or np.any(semi != 0.0))
 
 
-def body_motion(passive: RunResult, semi: RunResult, out_dir: Path, command: str) -> Path:
+#: Fault windows: shaded in this colour on every time plot of a run with faults.
+FAULT_COLOR = "tab:red"
+FAULT_ALPHA = 0.12
+FAULT_GID = "fault-window"
+DEADLINE_COLOR = "tab:red"
+LATENCY_BINS = 30
+NOTE_WIDTH = 100  # characters of a title line
+RUG_HEADROOM = 8.0  # the latency axis is logarithmic: a factor, not an offset
+
+
+def fault_windows(faults, n_ticks: int, period_s: float) -> list[dict]:
+    """The window of each inserted fault (:class:`hil.faults.spec.Fault`) on a run of ``n_ticks``
+    ticks of ``period_s``: ``spec``, ``start_tick``, ``end_tick`` (exclusive: a fault spec's
+    ``START-END``; a run's end for an open window or a kill without restart; a kill with
+    ``restart=R`` ends R ticks after it) and the same in seconds, ``start_s`` and ``end_s``."""
+    out = []
+    for fault in faults:
+        end = fault.end_tick
+        if fault.kind == KILL:
+            restart = fault.params.get("restart")
+            end = None if restart is None else fault.start_tick + int(restart)
+        end = n_ticks if end is None else min(end, n_ticks)
+        start = min(fault.start_tick, n_ticks)
+        out.append(
+            {
+                "spec": fault.spec(),
+                "start_tick": start,
+                "end_tick": end,
+                "start_s": start * period_s,
+                "end_s": end * period_s,
+            }
+        )
+    return out
+
+
+def shade_faults(ax, windows) -> None:
+    """Shade each fault window on a time axis (seconds), the first one labelled for the legend."""
+    for n, w in enumerate(windows):
+        span = ax.axvspan(
+            w["start_s"],
+            max(w["end_s"], w["start_s"]),
+            color=FAULT_COLOR,
+            alpha=FAULT_ALPHA,
+            lw=0,
+            zorder=0,
+            label="fault window" if n == 0 else "_nolegend_",
+        )
+        span.set_gid(f"{FAULT_GID}:{w['spec']}")
+        ax.text(
+            w["start_s"],
+            0.02,
+            f" {n + 1}",
+            transform=ax.get_xaxis_transform(),
+            fontsize=7,
+            color=FAULT_COLOR,
+            va="bottom",
+            ha="left",
+        )
+
+
+def _fault_note(windows) -> str:
+    if not windows:
+        return ""
+    text = "shaded: fault windows, " + "; ".join(
+        f"{n + 1} {w['spec']} (ticks {w['start_tick']}-{w['end_tick']})" for n, w in enumerate(windows)
+    )
+    return "\n" + textwrap.fill(text, NOTE_WIDTH, break_on_hyphens=False)
+
+
+def body_motion(
+    passive: RunResult, semi: RunResult, out_dir: Path, command: str, fault_windows: list[dict] = ()
+) -> Path:
     """Time histories passive vs semi-active of every Table metric that moves (Figs 13, 17, 22).
+
+    ``fault_windows`` (:func:`fault_windows`, of the semi-active run) are shaded on every panel.
 
     A metric that is zero throughout both runs (roll in the pitch test) gets no panel; the
     title says which were left out. A panel whose semi-active peak is more than
@@ -82,12 +157,14 @@ def body_motion(passive: RunResult, semi: RunResult, out_dir: Path, command: str
             unit += ", symlog"
         ax.set_ylabel(f"{TITLES[metric]}\n[{unit}]", fontsize=8)
         ax.grid(alpha=0.3)
+        shade_faults(ax, fault_windows)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     title = f"{semi.scenario} test: body motion at the CG"
     if still:
         title += f"\n(zero in both runs, not drawn: {', '.join(still)})"
-    fig.suptitle(title, fontsize=10 if still else None)
+    title += _fault_note(fault_windows)
+    fig.suptitle(title, fontsize=10 if still or fault_windows else None)
     fig.tight_layout(rect=(0, 0.02, 1, 0.98))
     _footer(fig, command)
     return _save(fig, out_dir / f"{semi.scenario}_body_motion.png")
@@ -113,8 +190,8 @@ def force_tracking(semi: RunResult, out_dir: Path, command: str) -> Path:
     return _save(fig, out_dir / f"{semi.scenario}_force_tracking.png")
 
 
-def current(semi: RunResult, out_dir: Path, command: str) -> Path:
-    """Coil current command and response per corner (Figs 15, 19, 24)."""
+def current(semi: RunResult, out_dir: Path, command: str, fault_windows: list[dict] = ()) -> Path:
+    """Coil current command and response per corner (Figs 15, 19, 24); ``fault_windows`` shaded."""
     fig, axes = plt.subplots(4, 1, figsize=(8, 7), sharex=True)
     t = semi.col("t")
     i = semi.corners("current")
@@ -124,9 +201,13 @@ def current(semi: RunResult, out_dir: Path, command: str) -> Path:
         ax.plot(t, i[:, c], lw=0.9, label="coil current")
         ax.set_ylabel(f"{CORNERS[c]} [A]")
         ax.grid(alpha=0.3)
+        shade_faults(ax, fault_windows)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{semi.scenario} test: current from the current generator")
+    fig.suptitle(
+        f"{semi.scenario} test: current from the current generator{_fault_note(fault_windows)}",
+        fontsize=10 if fault_windows else None,
+    )
     fig.tight_layout(rect=(0, 0.02, 1, 0.98))
     _footer(fig, command)
     return _save(fig, out_dir / f"{semi.scenario}_current.png")
@@ -186,9 +267,25 @@ def all_figures(passive: RunResult, semi: RunResult, out_dir: Path, command: str
     ]
 
 
-def hil_figure(stats: dict, scenario: str, out_dir: Path, command: str) -> Path:
-    """HIL run: frames per message, rejected and late commands, command latency distribution."""
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+def hil_figure(
+    stats: dict,
+    scenario: str,
+    out_dir: Path,
+    command: str,
+    timing: dict | None = None,
+    fault_windows: list[dict] = (),
+) -> Path:
+    """HIL run: frames per message, rejected and late commands, command latency distribution
+    with the deadline, and the latency over the run with its late commands and missed deadlines.
+
+    ``timing`` is the plant's per-tick timing (:func:`hil.analysis.hil_stats.hil_timing`): its
+    period is the deadline drawn on both latency panels. ``fault_windows``
+    (:func:`fault_windows`) are shaded on the latency over time.
+    """
+    fig = plt.figure(figsize=(10, 7.0))
+    grid = fig.add_gridspec(2, 2, height_ratios=(1.0, 1.0))
+    ax1, ax2 = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
+    ax3 = fig.add_subplot(grid[1, :])
     names = sorted(stats["frames"])
     ax1.bar(names, [stats["frames"][n] for n in names], color="0.5")
     p = stats["plant"]
@@ -205,18 +302,90 @@ def hil_figure(stats: dict, scenario: str, out_dir: Path, command: str) -> Path:
     )
     ax1.set_ylabel("frames in the log")
     ax1.tick_params(axis="x", labelsize=7, rotation=20)
+    deadline_us = None if timing is None else 1e6 * timing["period_s"]
     lat = p["command_latency_s"]
-    if lat["histogram_us"]:
-        edges = lat["histogram_edges_us"]
-        ax2.stairs(lat["histogram_us"], edges, fill=True, alpha=0.6)
+    if timing is not None and timing["latency_us"].size:
+        values = timing["latency_us"]
+        lo = min(max(float(values.min()), 1.0), deadline_us)
+        hi = max(float(values.max()), deadline_us)
+        edges = np.geomspace(lo, hi * (1.0 + 1e-9), LATENCY_BINS + 1)  # log bins: a 1 s outage, 100 us
+        ax2.hist(values, bins=edges, alpha=0.6)
+        ax2.set_xscale("log")
         ax2.set_yscale("log")
+    elif lat["histogram_us"]:
+        ax2.stairs(lat["histogram_us"], lat["histogram_edges_us"], fill=True, alpha=0.6)
+        ax2.set_yscale("log")
+    if lat["histogram_us"]:
         ax2.set_ylabel("commands")
-        ax2.set_xlabel("sensor frame sent -> command received [us] (wall clock)")
+        ax2.set_xlabel("sensor frame sent -> command received [us] (wall clock)", fontsize=8)
         ax2.set_title(
             f"command latency: p50 {1e6 * lat['p50']:.0f} us, p99 {1e6 * lat['p99']:.0f} us", fontsize=9
         )
+    if deadline_us is not None:
+        line = ax2.axvline(
+            deadline_us, color=DEADLINE_COLOR, lw=1.0, ls="--", label=_deadline_label(deadline_us)
+        )
+        line.set_gid("deadline")
+        ax2.legend(loc="upper right", fontsize=7)
+    _latency_over_time(ax3, p, timing, fault_windows)
     load = stats["measured_bus_load_pct"]
     fig.suptitle(f"{scenario} HIL run ({p['mode']}), measured bus load {load:.1f} %" if load else scenario)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.95))
+    fig.tight_layout(rect=(0, 0.03, 1, 0.96))
     _footer(fig, command)
     return _save(fig, out_dir / f"{scenario}_hil.png")
+
+
+def _deadline_label(deadline_us: float) -> str:
+    return f"deadline {deadline_us / 1e3:g} ms (the period)"
+
+
+def _latency_over_time(ax, plant: dict, timing: dict | None, windows) -> None:
+    """Each command's latency at the time of the tick it answers, the deadline, and a mark at
+    every late command and missed deadline (the plant's own ticks of them)."""
+    ax.set_xlabel("time [s] (tick x period)" + _fault_note(windows), fontsize=8)
+    if timing is None:
+        ax.set_title("latency over time: not recorded by this plant node", fontsize=9)
+        ax.set_yticks([])
+        return
+    period = timing["period_s"]
+    deadline_us = 1e6 * period
+    t = timing["latency_tick"] * period
+    ax.plot(t, timing["latency_us"], ".", ms=1.5, color="tab:blue", label="command latency")
+    line = ax.axhline(deadline_us, color=DEADLINE_COLOR, lw=1.0, ls="--", label=_deadline_label(deadline_us))
+    line.set_gid("deadline")
+    ax.set_yscale("log")
+    ax.set_ylabel("latency [us] (wall clock)")
+    late, missed = timing["late_command_ticks"], timing["missed_deadline_ticks"]
+    if late.size or missed.size:  # room above the latencies for the rug
+        bottom, top = ax.get_ylim()
+        ax.set_ylim(bottom, top * RUG_HEADROOM)
+    # a rug along the top: one tick mark per late command, per missed deadline (axes fraction y)
+    for ticks, y, color, label, gid in (
+        (missed, 0.97, "black", "missed deadline", "missed-deadlines"),
+        (late, 0.90, "tab:orange", "late command", "late-commands"),
+    ):
+        if ticks.size:
+            (marks,) = ax.plot(
+                ticks * period,
+                np.full(ticks.size, y),
+                "|",
+                ms=7,
+                mew=0.8,
+                color=color,
+                ls="none",
+                label=f"{label} ({ticks.size})",
+                transform=ax.get_xaxis_transform(),
+            )
+            marks.set_gid(gid)
+    shade_faults(ax, windows)
+    n_ticks = int(plant.get("ticks_done", 0)) + 1
+    ax.set_xlim(0.0, n_ticks * period)
+    title = (
+        f"latency over time: {plant['late_commands']} late commands, {plant['missed_deadlines']} missed "
+        f"deadlines in {n_ticks} ticks ({plant['mode']}"
+    )
+    if plant["mode"] == "lockstep":
+        title += ": the plant waits for every answer"
+    ax.set_title(title + ")", fontsize=9)
+    ax.legend(loc="center right", fontsize=7)
+    ax.grid(alpha=0.3)

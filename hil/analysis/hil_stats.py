@@ -27,8 +27,11 @@ def log_frames(path: Path):
 
 
 def hil_stats(log_path: Path, plant_stats_path: Path, ecu_stats_path: Path | None = None) -> dict:
+    """Frames, bus load and the nodes' statistics of a HIL run (the report's and ``summary.json``'s
+    ``hil`` block); the plant's per-tick timing stays in ``plant_stats.json`` (:func:`hil_timing`)."""
     frames = log_frames(log_path)
     plant = json.loads(Path(plant_stats_path).read_text())
+    plant.pop("timing", None)
     ecu = {}
     if ecu_stats_path is not None and Path(ecu_stats_path).is_file():
         ecu = json.loads(Path(ecu_stats_path).read_text())
@@ -46,6 +49,23 @@ def hil_stats(log_path: Path, plant_stats_path: Path, ecu_stats_path: Path | Non
         "measured_bus_load_pct": 100.0 * busy_s / duration if duration > 0 else None,
         "plant": plant,
         "ecu": ecu,
+    }
+
+
+def hil_timing(plant_stats_path: Path) -> dict | None:
+    """The plant node's per-tick timing of a HIL run, for the HIL figure: ``period_s`` (the
+    deadline), ``latency_tick`` and ``latency_us`` (each command latency and the tick it
+    answers), ``late_command_ticks`` and ``missed_deadline_ticks``; None when the plant's
+    statistics have none (a node of a version that did not record them)."""
+    timing = json.loads(Path(plant_stats_path).read_text()).get("timing")
+    if not isinstance(timing, dict):
+        return None
+    return {
+        "period_s": float(timing["period_s"]),
+        "latency_tick": np.asarray(timing["latency_tick"], dtype=np.int64),
+        "latency_us": np.asarray(timing["latency_us"], dtype=float),
+        "late_command_ticks": np.asarray(timing["late_command_ticks"], dtype=np.int64),
+        "missed_deadline_ticks": np.asarray(timing["missed_deadline_ticks"], dtype=np.int64),
     }
 
 

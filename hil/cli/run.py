@@ -22,7 +22,7 @@ import numpy as np
 from hil.analysis import figures, report, validity
 from hil.analysis.describe import describe
 from hil.analysis.fault_table import fault_table
-from hil.analysis.hil_stats import hil_stats
+from hil.analysis.hil_stats import hil_stats, hil_timing
 from hil.analysis.metrics import run_metrics
 from hil.bus.dbc import DBC_PATH
 from hil.bus.lockstep import EPOCH_S, MODES_HELP, check_epoch
@@ -479,11 +479,12 @@ def _run_scenario(args, sc, faults, out_dir, command, summary, bar) -> None:
         block["faults"] = fault_table(
             faults, paths, semi.trace, semi.trace.shape[0] - 1, block["semi_active"], run_metrics(clean)
         )
+    windows = figures.fault_windows(faults, semi.trace.shape[0] - 1, semi.period_s)
     block["figures"] = [
-        figures.body_motion(passive, semi, out_dir, command).name,
-        figures.current(semi, out_dir, command).name,
+        figures.body_motion(passive, semi, out_dir, command, windows).name,
+        figures.current(semi, out_dir, command, windows).name,
         figures.periodograms(passive, semi, out_dir, command).name,
-        figures.hil_figure(block["hil"], sc.name, out_dir, command).name,
+        figures.hil_figure(block["hil"], sc.name, out_dir, command, hil_timing(paths["stats"]), windows).name,
     ]
     summary["scenarios"][sc.name] = block
     imp = block["improvement_pct"]

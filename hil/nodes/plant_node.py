@@ -173,6 +173,9 @@ class PlantNode:
             "missed_deadlines": 0,
         }
         self.latency_s: list[float] = []
+        self.latency_ticks: list[int] = []  # the tick each latency answers (the HIL figure's time axis)
+        self.late_ticks: list[int] = []
+        self.missed_ticks: list[int] = []
         self.jitter_s: list[float] = []
         self.first_sensor_at: float | None = None
         self.last_command_at: float | None = None
@@ -203,6 +206,7 @@ class PlantNode:
         self.last_command_at = time.perf_counter()
         if self._awaiting_since is not None:  # realtime: the first command after a sensor frame
             self.latency_s.append(self.last_command_at - self._awaiting_since)
+            self.latency_ticks.append(self.tick)
             self._awaiting_since = None
         before = dict(self.cmd_rx.rejected)
         valid = self.cmd_rx.receive(bytes(msg.data))
@@ -240,6 +244,7 @@ class PlantNode:
                 self._handle(msg)
                 if self.answer_group.completes_tick(msg):  # the command, or a marked group
                     self.latency_s.append(time.perf_counter() - sent_at)
+                    self.latency_ticks.append(k)
                     return
             if self.stop_requested:
                 raise Stop()
@@ -322,6 +327,7 @@ class PlantNode:
             now = time.perf_counter()
             if now > deadline + CONTROL_PERIOD_S:
                 self.stats["missed_deadlines"] += 1
+                self.missed_ticks.append(k)
             else:
                 self._receive_until(deadline - BUSY_POLL_S)
                 while time.perf_counter() < deadline:
@@ -331,6 +337,7 @@ class PlantNode:
             self._drain()
             if k > 0 and self.stats["commands_received"] == before and answered < k - 1:
                 self.stats["late_commands"] += 1
+                self.late_ticks.append(k)
             elif self.stats["commands_received"] > before:
                 answered = k - 1
             sent_at = self._publish(k)
@@ -385,6 +392,13 @@ class PlantNode:
             "histogram_edges_us": np.histogram(np.array(self.latency_s) * 1e6, bins=20)[1].tolist()
             if self.latency_s
             else [],
+        }
+        self.stats["timing"] = {
+            "period_s": CONTROL_PERIOD_S,
+            "latency_tick": self.latency_ticks,
+            "latency_us": [round(1e6 * v, 1) for v in self.latency_s],
+            "late_command_ticks": self.late_ticks,
+            "missed_deadline_ticks": self.missed_ticks,
         }
         if self.mode == "realtime":
             self.stats["cycle_jitter_s"] = {
