@@ -123,13 +123,13 @@ def _fmt(x, digits=4) -> str:
     return f"{x:.{digits}g}"
 
 
-def _table_rows(name: str, block: dict, law: str = "modified skyhook") -> list[str]:
-    """Table 1-3 beside ours; the semi-active columns name their laws when ours is not the paper's."""
+def _table_rows(name: str, block: dict, law: str | None = None) -> list[str]:
+    """Table 1-3 beside ours; ``law``: the short name of our semi-active law when it is not the
+    paper's, and then both semi-active columns name their laws."""
     paper = PAPER_TABLES.get(name, {})
-    paper_law = explain.law_label("reference")
     semi_paper, semi_ours = "semi-active: paper", "semi-active: ours"
-    if law != paper_law:
-        semi_paper, semi_ours = f"{semi_paper} ({paper_law})", f"{semi_ours} ({law})"
+    if law is not None:
+        semi_paper, semi_ours = f"{semi_paper} ({explain.law_label('reference')})", f"{semi_ours} ({law})"
     rows = [
         f"| metric (our unit) | passive: paper | passive: ours | {semi_paper} "
         f"| {semi_ours} | improvement %: paper | improvement %: ours | difference (pp) |",
@@ -444,7 +444,7 @@ def write_report(summary: dict, path: Path) -> None:
         lines += [f"## {name} test", "", block.get("description", ""), ""]
         if "damper" in block:
             lines += [_damper_line(block), ""]
-        lines += _table_rows(name, block, law) + [""]
+        lines += _table_rows(name, block, None if explain.is_paper_law(cfg["controller"]) else law) + [""]
         lines += ["Ranges:", ""] + _ranges_rows(name, block, law) + [""]
         resolution = block["semi_active"].get("spectrum_resolution_hz")
         heading = "Energy-spectrum peaks"
