@@ -118,7 +118,10 @@ def test_another_law_or_model_is_compared_beside_the_paper_as_what_it_is(
     agree_or_not = s["scenarios"]["roll"]["improvement_pct"]
     agree_or_not["heave"] = -abs(agree_or_not["heave"])  # a sign the paper's heave does not have
     title = explain.title(s)
-    assert "reproduction" not in title and law in title and "beside the paper's modified skyhook" in title
+    beside = (
+        "the paper's results on its own car" if controller == "reference" else "the paper's modified skyhook"
+    )
+    assert "reproduction" not in title and law in title and title.endswith(f", beside {beside}")
     assert f"`{model or 'paper'}` model" in title
     (para,) = explain.what_this_run_is(s)
     assert para.startswith("**Not a reproduction.**") and why in para

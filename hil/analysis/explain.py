@@ -33,9 +33,9 @@ _MODIFIED_SKYHOOK = "the paper's modified skyhook (eq 36) with its current gener
 #: ``reference`` (its controller's run name ``semi_active``, ``skyhook_modified`` in the
 #: family) and ``firmware`` (SIL; ``firmware over CAN (...)`` for a HIL run).
 LAWS = {
-    "reference": ("modified skyhook", f"{_MODIFIED_SKYHOOK}, float64"),
-    "semi_active": ("modified skyhook", f"{_MODIFIED_SKYHOOK}, float64"),
-    "skyhook_modified": ("modified skyhook", f"{_MODIFIED_SKYHOOK}, float64"),
+    "reference": ("modified skyhook", f"{_MODIFIED_SKYHOOK} in float64"),
+    "semi_active": ("modified skyhook", f"{_MODIFIED_SKYHOOK} in float64"),
+    "skyhook_modified": ("modified skyhook", f"{_MODIFIED_SKYHOOK} in float64"),
     "firmware": ("modified skyhook, integer firmware", f"{_MODIFIED_SKYHOOK}, in the integer firmware"),
     "skyhook_onoff": ("on-off skyhook", "the on-off skyhook of Karnopp, Crosby & Harwood 1974"),
     "skyhook_continuous": ("continuous skyhook", "the continuous skyhook of Karnopp, Crosby & Harwood 1974"),
@@ -105,7 +105,8 @@ def title(summary: dict) -> str:
         return "Passive vs semi-active ride: our reproduction beside the paper"
     if not kind["paper_tests"]:
         return f"Passive vs semi-active ride: {_this_car(kind)}"
-    return f"Passive vs semi-active ride: {_this_car(kind)}, beside the paper's modified skyhook on its car"
+    beside = "the paper's results on its own car" if kind["paper_law"] else "the paper's modified skyhook"
+    return f"Passive vs semi-active ride: {_this_car(kind)}, beside {beside}"
 
 
 def what_this_run_is(summary: dict) -> list[str]:
@@ -131,10 +132,10 @@ def what_this_run_is(summary: dict) -> list[str]:
         differs.append("its plant is not the paper's car")
     return [
         f"**Not a reproduction.** The semi-active car runs {law} on the {_models_text(kind['models'])}: "
-        f"{_join(differs)}. The columns 'paper' are the paper's modified skyhook on the paper's car, the "
-        f"columns 'ours' this run's {_this_car(kind)}; in the {tests} "
-        f"test{'s' if len(kind['paper_tests']) > 1 else ''} they are compared as two different "
-        "semi-active cars, and a difference between them is no error of a reproduction."
+        f"{_join(differs)}. The columns 'paper' hold the paper's modified skyhook on the paper's car, the "
+        f"columns 'ours' this run's car; in the {tests} test{'s' if len(kind['paper_tests']) > 1 else ''} "
+        "the two are compared as different semi-active cars, and a difference between them is no error "
+        "of a reproduction."
     ]
 
 

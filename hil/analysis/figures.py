@@ -204,9 +204,9 @@ def current(semi: RunResult, out_dir: Path, command: str, fault_windows: list[di
         shade_faults(ax, fault_windows)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
+    size = {"fontsize": 10} if fault_windows else {}  # the figure's title size otherwise
     fig.suptitle(
-        f"{semi.scenario} test: current from the current generator{_fault_note(fault_windows)}",
-        fontsize=10 if fault_windows else None,
+        f"{semi.scenario} test: current from the current generator{_fault_note(fault_windows)}", **size
     )
     fig.tight_layout(rect=(0, 0.02, 1, 0.98))
     _footer(fig, command)
