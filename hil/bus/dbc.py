@@ -4,7 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-# The project runs from a checkout or an editable install (pip install -e .), so the
-# database sits at the repository root, two levels above this module (hil/bus/). A wheel would
-# have to ship dbc/ as package data and this path would change with it.
-DBC_PATH = Path(__file__).resolve().parents[2] / "dbc" / "suspension.dbc"
+from hil.data import shipped_path
+
+DBC_NAME = "suspension.dbc"
+
+
+def dbc_path() -> Path:
+    """The bus database: the checkout's ``dbc/suspension.dbc``, or the copy a wheel installed
+    (:func:`hil.data.shipped_path`)."""
+    return shipped_path("dbc") / DBC_NAME
+
+
+#: :func:`dbc_path`, for the modules that name it as a default.
+DBC_PATH = dbc_path()

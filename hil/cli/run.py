@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import signal
 import sys
@@ -210,14 +211,20 @@ def _faults(args, scenario) -> list:
     return faults
 
 
-def _reason(exc: BaseException) -> str:
+def _reason(exc: BaseException, out_dir: Path) -> str:
     if isinstance(exc, Terminated):
         return "interrupted (SIGTERM)"
     if isinstance(exc, KeyboardInterrupt):
         return "interrupted (Ctrl-C)"
     if isinstance(exc, OSError):
-        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-        return f"cannot write the run's output{where}: {exc.strerror or exc}"
+        # Only a file of the output directory is the run's output: an input the run reads
+        # (the bus database, a scenario's road) is named as what it is, with the OS's reason.
+        name = getattr(exc, "filename", None)
+        if name is None:
+            return f"{type(exc).__name__}: {exc.strerror or exc}"
+        if Path(os.fsdecode(name)).resolve().is_relative_to(out_dir.resolve()):
+            return f"cannot write the run's output {name}: {exc.strerror or exc}"
+        return f"{name}: {exc.strerror or exc}"
     if isinstance(exc, CliError):
         return str(exc)
     return f"internal error: {type(exc).__name__}: {exc}"
@@ -251,7 +258,7 @@ def _do_run(args) -> int:
             summary["complete"] = True
         except BaseException as exc:  # recorded in the summary, then raised again below
             error = exc
-            summary["reason"] = _reason(exc)
+            summary["reason"] = _reason(exc, out.path)
             summary["incomplete_scenario"] = _partial(run_dirs[current.name]) if current else None
         finally:
             signal.signal(signal.SIGTERM, previous_sigterm)

@@ -33,9 +33,9 @@ from hil.port.calibration import (
     calibration_tables,
     map_command,
 )
+from hil.twin.build import FIRMWARE_C_DIR  # noqa: F401 (re-exported)
 from plant.mr_damper import DamperMap, MRDamper
 
-FIRMWARE_C_DIR = Path(__file__).resolve().parents[2] / "firmware_c"
 #: Where the committed C tables of each plant model's damper live.
 CALIBRATION_C_DIRS = {"paper": FIRMWARE_C_DIR, "vehicle": FIRMWARE_C_DIR / "vehicle"}
 HEADER_NAME = "calibration.h"

@@ -43,8 +43,17 @@ import subprocess
 import sys
 from pathlib import Path
 
-REPO_DIR = Path(__file__).resolve().parents[2]
-FIRMWARE_C_DIR = REPO_DIR / "firmware_c"
+from hil.data import checkout_dir, shipped_path
+
+
+def firmware_c_dir() -> Path:
+    """The C twin's sources: the checkout's ``firmware_c/``, or the copy a wheel installed
+    (:func:`hil.data.shipped_path`)."""
+    return shipped_path("firmware_c")
+
+
+REPO_DIR = checkout_dir()
+FIRMWARE_C_DIR = firmware_c_dir()
 LAYOUT_SOURCE = FIRMWARE_C_DIR / "test" / "layout.c"
 CALIBRATION_FILES = ("calibration.h", "calibration.c")
 CACHE_SUBDIR = "mr-suspension-hil"
@@ -114,7 +123,7 @@ def zig_missing_reason() -> str | None:
     if importlib.util.find_spec(ZIG_PACKAGE) is None:
         return (
             "the C toolchain is not installed: pip install ziglang "
-            "(pyproject.toml [project.optional-dependencies] test)"
+            "(a dependency of mr-suspension-hil, pyproject.toml)"
         )
     return None
 
@@ -124,6 +133,19 @@ def firmware_sources(root: Path = FIRMWARE_C_DIR) -> list[Path]:
     return sorted(Path(root).glob("*.c"))
 
 
+def host_sources(root: Path = FIRMWARE_C_DIR) -> list[Path]:
+    """What the host library compiles: every firmware source and the layout probes."""
+    root = Path(root)
+    return [*firmware_sources(root), root / LAYOUT_SOURCE.relative_to(FIRMWARE_C_DIR)]
+
+
+def build_inputs(sources, root: Path = FIRMWARE_C_DIR) -> list[Path]:
+    """Every file a build of ``sources`` reads: the sources, and every header and linker script
+    under ``root`` (what the build's cache key hashes)."""
+    root = Path(root)
+    return sorted(set(sources) | set(root.rglob("*.h")) | set(root.rglob("*.ld")))
+
+
 def _inputs_digest(flags, sources, root: Path = FIRMWARE_C_DIR) -> str:
     """Hash of the flags and of every source, header and linker script under ``root`` (names
     relative to it, contents): the build's cache key, the calibration's files included."""
@@ -131,8 +153,7 @@ def _inputs_digest(flags, sources, root: Path = FIRMWARE_C_DIR) -> str:
     h = hashlib.sha256()
     for item in flags:
         h.update(item.encode() + b"\0")
-    files = sorted(set(sources) | set(root.rglob("*.h")) | set(root.rglob("*.ld")))
-    for path in files:
+    for path in build_inputs(sources, root):
         name = path.relative_to(root) if path.is_relative_to(root) else path
         h.update(str(name).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:HASH_CHARS]
@@ -216,9 +237,8 @@ def run_zig_cc(args, cwd: Path) -> None:
 
 def _checked_build_dir(build_dir: Path) -> Path:
     build_dir = Path(build_dir)
-    if build_dir.resolve().is_relative_to(REPO_DIR.resolve()) and not build_dir.resolve().is_relative_to(
-        (REPO_DIR / "build").resolve()
-    ):
+    tree = FIRMWARE_C_DIR.parent.resolve()  # the checkout, or the installed package's data
+    if build_dir.resolve().is_relative_to(tree) and not build_dir.resolve().is_relative_to(tree / "build"):
         raise BuildError(f"build directory {build_dir} is inside the source tree (use a tmp or build/ dir)")
     build_dir.mkdir(parents=True, exist_ok=True)
     return build_dir
@@ -251,10 +271,7 @@ def build_host_library(build_dir: Path, sanitize: bool = False, calibration_dir:
     ``calibration_dir`` (None: the committed one); return its path."""
     stem = "libfirmware_c_ubsan" if sanitize else "libfirmware_c"
     root = source_root(build_dir, calibration_dir)
-    layout = root / LAYOUT_SOURCE.relative_to(FIRMWARE_C_DIR)
-    return _build(
-        build_dir, stem, ".so", host_compile_flags(sanitize), [*firmware_sources(root), layout], root
-    )
+    return _build(build_dir, stem, ".so", host_compile_flags(sanitize), host_sources(root), root)
 
 
 def build_m4_elf(

@@ -33,8 +33,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
-REPO_DIR = Path(__file__).resolve().parents[2]
-FIRMWARE_C_DIR = REPO_DIR / "firmware_c"
+from hil.twin.build import FIRMWARE_C_DIR
+
 # Largest map: 64 curves keep the current generator's stack scratch at 256 B, CAL_FORCE_MN
 # at 10.5 kB of flash (41 breakpoints) and a corner at 65 SMULL; a 0.05 A map has 61 curves.
 CALIBRATION_MAX_CURVES = 64

@@ -38,6 +38,8 @@ from hil.twin.build import (
 PIL_DIR = FIRMWARE_C_DIR / "pil"
 HARNESS_SOURCE = PIL_DIR / "pil_harness.c"
 LINKER_SCRIPT = PIL_DIR / "cortex_m4.ld"
+#: What the Cortex-M4 image compiles beside the firmware's sources.
+PIL_SOURCES = (HARNESS_SOURCE,)
 FLASH_BASE, FLASH_SIZE = 0x0000_0000, 1 << 20
 RAM_BASE, RAM_SIZE = 0x2000_0000, 128 << 10
 STOP_ADDRESS = FLASH_BASE + FLASH_SIZE - 0x100  # never code: a call returns here and stops
@@ -84,7 +86,7 @@ def build_pil_elf(build_dir: Path, calibration_dir: Path | None = None) -> Path:
     """Build (or reuse) the Cortex-M4 ELF of the twin and its harness (with the calibration of
     ``calibration_dir``, None: the committed one)."""
     return build_m4_elf(
-        build_dir, [HARNESS_SOURCE], LINKER_SCRIPT, stem="firmware_c_pil_m4", calibration_dir=calibration_dir
+        build_dir, PIL_SOURCES, LINKER_SCRIPT, stem="firmware_c_pil_m4", calibration_dir=calibration_dir
     )
 
 
