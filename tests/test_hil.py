@@ -13,6 +13,7 @@ import can
 import numpy as np
 import pytest
 
+from hil.bus.dbc import dbc_path
 from hil.cli.main import main
 from hil.nodes.plant_node import read_trace, trace_header
 from hil.nodes.run import run_hil
@@ -22,7 +23,7 @@ from plant.mr_damper import MRDamper
 from plant.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
-DBC = ROOT / "dbc" / "suspension.dbc"
+DBC = dbc_path()
 SHORT = """name = "short"
 duration_s = 1.2
 speed_kmh = 20.0

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cantools
 import pytest
 from hypothesis import given, settings
@@ -11,8 +9,9 @@ from hypothesis import strategies as st
 
 from firmware_py import e2e
 from firmware_py import messages as msgs
+from hil.bus.dbc import dbc_path
 
-DBC_PATH = Path(__file__).resolve().parent.parent / "dbc" / "suspension.dbc"
+DBC_PATH = dbc_path()
 DB = cantools.database.load_file(str(DBC_PATH), strict=True)
 
 # message name -> (struct class, pack, unpack, frame id constant, length constant, cycle)
