@@ -1,9 +1,14 @@
-"""python-can loads asammdf (and pandas) at ``import can``; our processes defer it to the MF4 code."""
+"""python-can loads asammdf (and pandas) at ``import can``; our processes defer it to the MF4 code.
+``hil --help``, ``hil --version`` and ``hil CMD --help`` import none of the heavy modules."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+
+import pytest
+
+from hil.cli.main import SUBCOMMANDS
 
 
 def _run(code: str) -> str:
@@ -41,3 +46,74 @@ def test_mf4_works_after_the_deferral(tmp_path):
         "print(len(got), [hex(m.arbitration_id) for m in got], got[0].is_fd, got[0].bitrate_switch)"
     )
     assert out == "3 ['0x100', '0x101', '0x102'] True True"
+
+
+# --- the command line's start-up: what `hil --help`, `--version` and `hil CMD --help` import ------
+
+#: What a command runs on, imported when it runs, never to print a help or the version.
+HEAVY = ("numpy", "scipy", "matplotlib", "numba", "cantools", "can")
+#: ``hil replay --help`` lists python-can's own bus options (``can.cli``): python-can, without
+#: asammdf or pandas (the deferral above), and nothing else of :data:`HEAVY`.
+NEEDS_PYTHON_CAN = {"replay"}
+
+
+def _loaded_after(argv: list[str]) -> list[str]:
+    """The modules of :data:`HEAVY` (and asammdf, pandas) loaded by ``hil ARGV`` in a fresh interpreter."""
+    code = (
+        "import io, sys\n"
+        "from hil.cli.main import main\n"
+        "sys.stdout = sys.stderr = io.StringIO()  # the help and the usage error\n"
+        "try:\n"
+        f"    main({argv!r})\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        f"loaded = [m for m in {(*HEAVY, 'asammdf', 'pandas')!r} if m in sys.modules]\n"
+        "print(' '.join(loaded), file=sys.__stdout__)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout.split()
+
+
+def test_hil_help_and_version_import_no_heavy_module():
+    assert _loaded_after(["--help"]) == []
+    assert _loaded_after(["--version"]) == []
+    assert _loaded_after(["--version", "--help"]) == []
+    assert _loaded_after(["no-such-command"]) == []
+
+
+def test_hil_version_builds_no_subcommand_parser():
+    code = (
+        "import io, sys\n"
+        "from hil.cli.main import main\n"
+        "sys.stdout = io.StringIO()\n"
+        "try:\n"
+        "    main(['--version'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print(sorted(m for m in sys.modules if m.startswith('hil.cli.') and m != 'hil.cli.main'),"
+        " sys.stdout.getvalue().startswith('hil '), file=sys.__stdout__)\n"
+    )
+    assert _run(code) == "[] True"
+
+
+@pytest.mark.parametrize("command", SUBCOMMANDS)
+def test_each_command_help_imports_no_heavy_module(command):
+    loaded = _loaded_after([command, "--help"])
+    assert loaded == (["can"] if command in NEEDS_PYTHON_CAN else [])
+
+
+def test_the_constants_named_for_the_parsers_are_the_implementations():
+    """The parsers of hil run and hil sim name a few constants of the modules they would load."""
+    from hil.analysis import validity
+    from hil.cli import run_args, sim_args
+    from hil.control.family import CONTROLLERS
+    from hil.faults.spec import KINDS
+    from plant.models import MODELS
+    from plant.vehicle import DEFAULT_SUBSTEPS
+
+    assert run_args.KINDS == KINDS
+    assert run_args.DEADLINE_MISS_LIMIT_PCT == validity.DEADLINE_MISS_LIMIT_PCT
+    assert sim_args.DEFAULT_SUBSTEPS == DEFAULT_SUBSTEPS
+    assert set(sim_args.FAMILY_LAWS) == set(CONTROLLERS) - {"skyhook_modified"}
+    assert set(sim_args.MODEL_CHOICES) == set(MODELS)

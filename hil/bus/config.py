@@ -30,10 +30,10 @@ configures both without touching the command lines.
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import can
-import can.util
+if TYPE_CHECKING:  # python-can is imported where a bus is configured: ``hil --help`` loads none
+    import can
 
 PLANT = "PLANT"
 ECU = "ECU"
@@ -46,6 +46,9 @@ BUS_ARGUMENTS = ("interface", "channel", "bitrate", "fd", "data_bitrate", "timin
 
 def interface_configured(context: str, config_file=None) -> bool:
     """True if any of ``load_config``'s sources names an interface for ``context``."""
+    import can
+    import can.util
+
     sources = (
         can.rc,
         can.util.load_environment_config(context),
@@ -65,6 +68,8 @@ def bus_config(
     **kw: Any,
 ) -> dict[str, Any]:
     """The configuration ``open_bus`` would pass to ``can.Bus`` (``None`` values ignored)."""
+    import can.util
+
     explicit = {key: value for key, value in kw.items() if value is not None}
     if interface is not None:
         explicit["interface"] = interface
@@ -87,6 +92,8 @@ def open_bus(
     **kw: Any,
 ) -> can.BusABC:
     """Open the bus of ``context`` (``PLANT``, ``ECU``); see the module docstring for the order."""
+    import can
+
     config = bus_config(context, interface=interface, channel=channel, config_file=config_file, **kw)
     return can.Bus(**config)
 

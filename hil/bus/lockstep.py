@@ -23,7 +23,10 @@ float64 second is exact to 0.24 us, below the microsecond of the candump format.
 
 from __future__ import annotations
 
-import can
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # python-can is imported where a marker is made: ``hil run --help`` loads none
+    import can
 
 #: Lockstep timestamps: this instant plus simulated time (2008-01-01T00:00:00Z, Unix seconds).
 EPOCH_S = 1_199_145_600.0
@@ -44,6 +47,8 @@ MARKER_IDS = frozenset({GROUP_BEGIN_ID, GROUP_END_ID})
 
 
 def marker(marker_id: int, message_id: int, timestamp: float) -> can.Message:
+    import can
+
     return can.Message(
         arbitration_id=marker_id,
         data=message_id.to_bytes(2, "little"),

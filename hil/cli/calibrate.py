@@ -7,14 +7,7 @@ import argparse
 from pathlib import Path
 
 from hil.errors import CliError
-from hil.port.calibration import (
-    CALIBRATION_MAX_CURVES,
-    CALIBRATION_PATHS,
-    CalibrationError,
-    map_command,
-    model_command,
-    write_calibration,
-)
+from hil.twin.calibration import CALIBRATION_MAX_CURVES, CALIBRATIONS
 
 
 def _parse_currents(text: str) -> tuple[float, ...]:
@@ -26,6 +19,13 @@ def _parse_currents(text: str) -> tuple[float, ...]:
 
 def _do_calibrate(args: argparse.Namespace) -> int:
     from hil.control.reference import map_currents_a  # imported when used: keeps ``hil --help`` fast
+    from hil.port.calibration import (
+        CALIBRATION_PATHS,
+        CalibrationError,
+        map_command,
+        model_command,
+        write_calibration,
+    )
     from plant.models import damper_for
 
     if args.currents is not None:
@@ -77,7 +77,7 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--model",
-        choices=sorted(CALIBRATION_PATHS),
+        choices=sorted(CALIBRATIONS),  # the committed calibrations, one per model's damper
         default="paper",
         help="the plant model whose damper the map is of (default: paper; vehicle: the damper "
         "designed for a 12 V driver)",

@@ -14,7 +14,9 @@ import sys
 
 from hil.errors import CliError
 
-#: Subcommand modules, in help order. Each has ``add_subparser(subparsers)``.
+#: Subcommands, in help order. The module ``hil.cli.<name>`` (or :data:`PARSERS`' module) has
+#: ``add_subparser(subparsers)`` and imports only argparse-level modules: what a command runs
+#: on is imported when it runs, so ``hil --help`` costs what one small module costs.
 SUBCOMMANDS = (
     "run",
     "sim",
@@ -29,6 +31,8 @@ SUBCOMMANDS = (
     "bus",
     "fmu",
 )
+#: Commands whose parser lives apart from their implementation (numpy, the plant, the nodes).
+PARSERS = {"run": "hil.cli.run_args", "sim": "hil.cli.sim_args"}
 
 
 def package_version() -> str:
@@ -41,8 +45,28 @@ def package_version() -> str:
         return "unknown (not installed)"
 
 
-def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    """The parser with every subcommand, or with ``only`` that one (what ``main`` runs)."""
+class _Listed(Exception):
+    """Raised by :class:`_Listing` once a command has given its name and help line."""
+
+
+class _Listing:
+    """The subparsers of ``hil --help``: each command's name and help line, none of its options
+    (what they need, python-can's bus options among them, is not imported to list them)."""
+
+    def __init__(self, subparsers) -> None:
+        self.subparsers = subparsers
+
+    def add_parser(self, name, **kwargs):
+        self.subparsers.add_parser(name, help=kwargs.get("help"))
+        raise _Listed
+
+
+def build_parser(
+    only: str | None = None, *, commands: bool = True, listing: bool = False
+) -> argparse.ArgumentParser:
+    """The parser with every subcommand, or with ``only`` that one (what ``main`` runs), or
+    with none for ``commands=False`` (``hil --version``); ``listing=True``: every subcommand's
+    name and help line only (``hil --help``, a name that is not a subcommand)."""
     parser = argparse.ArgumentParser(
         prog="hil",
         description="HIL toolkit for semi-active (MR damper) suspension ECUs.",
@@ -50,14 +74,18 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
-    for name in SUBCOMMANDS if only is None else (only,):
+    for name in () if not commands else SUBCOMMANDS if only is None else (only,):
+        module_name = PARSERS.get(name, f"hil.cli.{name}")
         try:
-            module = importlib.import_module(f"hil.cli.{name}")
+            module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:
-            if exc.name == f"hil.cli.{name}":
+            if exc.name == module_name:
                 continue
             raise
-        module.add_subparser(subparsers)
+        try:
+            module.add_subparser(_Listing(subparsers) if listing else subparsers)
+        except _Listed:
+            pass
     return parser
 
 
@@ -88,7 +116,13 @@ def _is_scenario_error(exc: BaseException) -> bool:
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     named = next((a for a in argv if not a.startswith("-")), None)
-    parser = build_parser(named if named in SUBCOMMANDS else None)
+    # ``hil --version`` (before any --help) is answered without a subcommand's parser
+    flags = [a for a in argv if a in ("--version", "-h", "--help")]
+    version_only = named is None and flags[:1] == ["--version"]
+    if named in SUBCOMMANDS:
+        parser = build_parser(named)
+    else:
+        parser = build_parser(commands=not version_only, listing=True)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
