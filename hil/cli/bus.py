@@ -14,8 +14,6 @@ def _do_bus(args: argparse.Namespace) -> int:
 
 def add_subparser(subparsers) -> argparse.ArgumentParser:
     """Register the ``bus`` subcommand on an ``argparse`` subparsers object."""
-    from hil.bus.udsbus import hub
-
     parser = subparsers.add_parser(
         "bus",
         help="run the virtual CAN FD bus hub (udsbus) of a channel",
@@ -26,6 +24,8 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
         "--idle-s S, S seconds after its last client. --stats prints a running hub's "
         "statistics as JSON.",
     )
+    from hil.bus.udsbus import hub  # imported once the command is named, not to list it
+
     hub.add_arguments(parser)
     for action in parser._actions:  # the foreground hub runs until interrupted
         if action.dest == "idle_s":

@@ -7,7 +7,6 @@ import argparse
 from pathlib import Path
 
 from hil.errors import CliError
-from hil.twin.calibration import CALIBRATION_MAX_CURVES, CALIBRATIONS
 
 
 def _parse_currents(text: str) -> tuple[float, ...]:
@@ -75,6 +74,8 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
         "(0, 1, 2, 3 A) unless --map-step-a or --currents chooses another resolution "
         "(docs/mr_damper.md, 'Map resolution and eq 35's overshoot').",
     )
+    from hil.twin.calibration import CALIBRATION_MAX_CURVES, CALIBRATIONS  # not to list the command
+
     parser.add_argument(
         "--model",
         choices=sorted(CALIBRATIONS),  # the committed calibrations, one per model's damper

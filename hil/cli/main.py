@@ -35,6 +35,19 @@ SUBCOMMANDS = (
 PARSERS = {"run": "hil.cli.run_args", "sim": "hil.cli.sim_args"}
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the installed distribution's version, looked up only when asked for
+    (importlib.metadata is not imported to print a help)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs) -> None:
+        kwargs.setdefault("help", "show program's version number and exit")
+        super().__init__(option_strings, dest=dest, default=argparse.SUPPRESS, nargs=0, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        print(f"{parser.prog} {package_version()}")
+        parser.exit()
+
+
 def package_version() -> str:
     """The installed distribution's version (``pyproject.toml``), or ``unknown`` when not installed."""
     from importlib import metadata
@@ -71,7 +84,7 @@ def build_parser(
         prog="hil",
         description="HIL toolkit for semi-active (MR damper) suspension ECUs.",
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for name in () if not commands else SUBCOMMANDS if only is None else (only,):

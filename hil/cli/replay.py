@@ -107,10 +107,6 @@ def _do_play(args: argparse.Namespace) -> int:
 
 def add_subparser(subparsers) -> argparse.ArgumentParser:
     """Register the ``replay`` subcommand on an ``argparse`` subparsers object."""
-    from hil.bus.config import add_bus_arguments
-    from hil.twin.backends import ECU_BACKENDS
-    from hil.twin.calibration import DEFAULT_CALIBRATION
-
     parser = subparsers.add_parser(
         "replay",
         help="replay a recorded log through the firmware and compare its commands, or play it onto a bus",
@@ -123,6 +119,10 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
         "onto a python-can bus at their recorded times (canplayer) and report the timing error.",
         epilog="Exit status of --bus: 0 every frame sent, 1 some could not be sent, 2 bad input.",
     )
+    from hil.bus.config import add_bus_arguments  # imported once the command is named, not to list it
+    from hil.twin.backends import ECU_BACKENDS
+    from hil.twin.calibration import DEFAULT_CALIBRATION
+
     parser.add_argument(
         "log", type=Path, metavar="LOG", help="log file: candump -L, or .asc, .blf, .mf4 by extension"
     )

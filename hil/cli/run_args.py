@@ -10,11 +10,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hil.bus.lockstep import EPOCH_S, MODES, MODES_HELP
-from hil.bus.udsbus.paths import check_channel
-from hil.cli.sim_args import add_model_arguments
-from hil.twin.backends import ECU_BACKENDS
-
 #: ``hil.faults.spec.KINDS``, for the help of ``--fault``.
 KINDS = ("drop", "delay", "corrupt", "repeat", "freeze", "range", "babble", "kill")
 #: ``hil.analysis.validity.DEADLINE_MISS_LIMIT_PCT``, the default of ``--max-missed-pct``.
@@ -41,6 +36,8 @@ def _log_formats(text: str) -> tuple[str, ...]:
 
 
 def _channel(text: str) -> str:
+    from hil.bus.udsbus.paths import check_channel
+
     try:
         return check_channel(text)
     except ValueError as exc:
@@ -76,6 +73,10 @@ def add_subparser(subparsers) -> None:
         "validity verdict and the report.",
         epilog=EPILOG,
     )
+    from hil.bus.lockstep import EPOCH_S, MODES, MODES_HELP  # not imported to list the command
+    from hil.cli.sim_args import add_model_arguments
+    from hil.twin.backends import ECU_BACKENDS
+
     parser.add_argument(
         "--scenario",
         default="all",

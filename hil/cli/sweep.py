@@ -15,12 +15,15 @@ import os
 import shlex
 import sys
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hil.cli.outdir import OutputDir, OutputDirError, remove_entries
 from hil.errors import CliError, RunFailed
 from hil.files import write_atomic
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
 
 DEFAULT_OUT = Path("out/sweep")
 CLI_SWEEP_NAME = "sweep"
@@ -185,6 +188,7 @@ def scheduler_address(option: str | None) -> str | None:
 def local_executor(workers: int) -> ProcessPoolExecutor:
     """A pool of ``workers`` processes from a fork server, each compiling the kernels when it starts."""
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     from hil.sweep.runner import pool_worker_start
 
