@@ -237,7 +237,7 @@ def run_zig_cc(args, cwd: Path) -> None:
 
 def _checked_build_dir(build_dir: Path) -> Path:
     build_dir = Path(build_dir)
-    tree = FIRMWARE_C_DIR.parent.resolve()  # the checkout, or the installed package's data
+    tree = REPO_DIR.resolve()  # the checkout, or the site-packages a wheel was installed in
     if build_dir.resolve().is_relative_to(tree) and not build_dir.resolve().is_relative_to(tree / "build"):
         raise BuildError(f"build directory {build_dir} is inside the source tree (use a tmp or build/ dir)")
     build_dir.mkdir(parents=True, exist_ok=True)
