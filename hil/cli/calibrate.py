@@ -7,14 +7,6 @@ import argparse
 from pathlib import Path
 
 from hil.errors import CliError
-from hil.port.calibration import (
-    CALIBRATION_MAX_CURVES,
-    CALIBRATION_PATHS,
-    CalibrationError,
-    map_command,
-    model_command,
-    write_calibration,
-)
 
 
 def _parse_currents(text: str) -> tuple[float, ...]:
@@ -26,6 +18,13 @@ def _parse_currents(text: str) -> tuple[float, ...]:
 
 def _do_calibrate(args: argparse.Namespace) -> int:
     from hil.control.reference import map_currents_a  # imported when used: keeps ``hil --help`` fast
+    from hil.port.calibration import (
+        CALIBRATION_PATHS,
+        CalibrationError,
+        map_command,
+        model_command,
+        write_calibration,
+    )
     from plant.models import damper_for
 
     if args.currents is not None:
@@ -75,9 +74,11 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
         "(0, 1, 2, 3 A) unless --map-step-a or --currents chooses another resolution "
         "(docs/mr_damper.md, 'Map resolution and eq 35's overshoot').",
     )
+    from hil.twin.calibration import CALIBRATION_MAX_CURVES, CALIBRATIONS  # not to list the command
+
     parser.add_argument(
         "--model",
-        choices=sorted(CALIBRATION_PATHS),
+        choices=sorted(CALIBRATIONS),  # the committed calibrations, one per model's damper
         default="paper",
         help="the plant model whose damper the map is of (default: paper; vehicle: the damper "
         "designed for a 12 V driver)",

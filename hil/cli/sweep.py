@@ -17,12 +17,15 @@ import os
 import shlex
 import sys
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hil.cli.outdir import OutputDir, OutputDirError, remove_entries
 from hil.errors import CliError, RunFailed
 from hil.files import write_atomic
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
 
 DEFAULT_OUT = Path("out/sweep")
 CLI_SWEEP_NAME = "sweep"
@@ -201,6 +204,7 @@ def local_executor(workers: int) -> ProcessPoolExecutor:
     tracker ends when the last of them has.
     """
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     from hil.sweep.runner import POOL_OWNER_ENV, pool_worker_start
 
