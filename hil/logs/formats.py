@@ -24,15 +24,14 @@ from __future__ import annotations
 import contextlib
 import importlib
 import os
-import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hil.files import write_atomic_with
 from hil.logs.candump import CAN_ERR_FLAG, CANFD_BRS, CANFD_ESI, NS_PER_S, LogFormatError, LogFrame
 from hil.logs.frames import CHANNEL_NAME_PREFIX, channel_number
 
-NEW_FILE_MODE = 0o666
 SNIFF_BYTES = 8
 BLF_MAGIC = b"LOGG"
 MDF_MAGIC = b"MDF     "  # the identification block of every MDF file
@@ -131,7 +130,6 @@ def frame_count_estimate(path, default: str | None = None) -> int | None:
     in 1 MB chunks; BLF: the object count of its header; MF4: the records of its channel groups.
     Never raises: a file it cannot read gives None, and the reader says why.
     """
-    import contextlib
 
     with contextlib.suppress(Exception):
         name = format_of(path, default).name
@@ -268,32 +266,6 @@ def _same_file(a: Path, b: Path) -> bool:
         return a.resolve() == b.resolve() or (b.exists() and os.path.samefile(a, b))
     except OSError:
         return False
-
-
-def write_atomic_with(path: Path, write: Callable[[Path], object]):
-    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``.
-
-    A reader sees the old file or the new one, never a part; on any error the temporary
-    file is removed and ``path`` left as it was (:mod:`hil.files`, for writers that
-    want a path of their own rather than text).
-    """
-    path = Path(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=path.parent)
-    tmp = Path(tmp_name)
-    try:
-        os.close(fd)
-        result = write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, NEW_FILE_MODE & ~umask)  # as open() would make it, not mkstemp's 0600
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    return result
 
 
 def convert(
