@@ -18,7 +18,15 @@ import pytest
 
 from hil.analysis import validity
 from hil.cli import main as cli
-from hil.cli.outdir import LOCK_NAME, MANIFEST_NAME, OutputDir, OutputDirError
+from hil.cli.outdir import (
+    LOCK_NAME,
+    MANIFEST_NAME,
+    RUN_FILES,
+    OutputDir,
+    OutputDirError,
+    check_scenario_names,
+    run_entries,
+)
 from hil.cli.run import EXIT_INVALID
 from hil.logs.candump import read_candump_log
 from hil.nodes.plant_node import non_finite_message
@@ -241,8 +249,65 @@ def test_a_directory_with_other_files_is_refused_and_left_alone(tmp_path, short_
     proc = hil_run("--scenario", short_toml, "--out", out)
     assert proc.returncode == 2
     assert "notes.txt" in one_line(proc.stderr)
-    assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME, "notes.txt"]
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]  # no lock file left behind
     assert (out / "notes.txt").read_text() == "mine"
+
+
+def test_a_refused_directory_keeps_a_lock_file_it_already_had(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / LOCK_NAME).write_text("")  # another run's lock file: not ours to remove
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(OutputDirError, match="notes.txt"):
+        OutputDir(out).__enter__()
+    assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME, "notes.txt"]
+
+
+def test_an_accepted_directory_gets_the_lock_while_the_run_holds_it(tmp_path):
+    out = tmp_path / "o"
+    with OutputDir(out):
+        assert (out / LOCK_NAME).is_file()
+        with pytest.raises(OutputDirError, match="another hil run"):
+            OutputDir(out).__enter__()
+    assert (out / LOCK_NAME).is_file()  # kept: removing it could race with the next run
+
+
+@pytest.mark.parametrize("command", ["run", "sim"])
+@pytest.mark.parametrize("name", ["summary.json", "report.md", MANIFEST_NAME, LOCK_NAME])
+def test_a_scenario_named_like_an_output_of_the_run_is_refused(tmp_path, short_toml, command, name, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SHORT.replace('name = "short"', f'name = "{name}"'))
+    out = tmp_path / "o"
+    status = cli.main([command, "--scenario", str(bad), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    line = one_line(err)
+    assert line.startswith(f"hil {command}: error: ") and repr(name) in line and str(bad) in line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["run", "sim"])
+def test_two_scenarios_of_one_name_are_refused(tmp_path, short_toml, command, capsys):
+    other = tmp_path / "other.toml"
+    other.write_text(SHORT.replace("height_m = 0.075", "height_m = 0.05"))
+    out = tmp_path / "o"
+    status = cli.main([command, "--scenario", f"{short_toml},{other}", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    line = one_line(err)
+    assert "'short'" in line and str(other) in line and str(short_toml) in line
+    assert not out.exists()
+
+
+def test_a_scenario_named_like_another_scenarios_figure_is_refused():
+    with pytest.raises(OutputDirError, match="figure of scenario 'roll'"):
+        check_scenario_names([("roll", "<built-in roll>"), ("roll_current.png", "x.toml")])
+    check_scenario_names([("roll", "a"), ("pitch", "b"), ("roll2", "c")])  # no collision: accepted
+
+
+def test_the_run_records_the_entries_the_name_check_reserves(tmp_path):
+    names, patterns = run_entries(["roll"])
+    assert set(RUN_FILES) <= set(names) and "roll" in names and patterns == ["roll_*.png"]
 
 
 def test_a_second_run_into_a_directory_in_use_is_refused(tmp_path, short_toml):

@@ -14,6 +14,7 @@ The manifest, like ``summary.json`` and ``report.md``, is written whole
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import fnmatch
 import json
@@ -28,6 +29,51 @@ LOCK_NAME = ".hil-run.lock"
 MANIFEST_NAME = ".hil-run.json"
 MANIFEST_TOOL = "hil run"
 FOREIGN_SHOWN = 3
+#: The files a run (``hil run``, ``hil sim``) writes at the top of its directory, beside one
+#: entry per scenario (``hil run``: a directory of the scenario's name) and its figures.
+RUN_FILES = ("summary.json", "report.md")
+
+
+def figure_pattern(scenario: str) -> str:
+    """The names of a scenario's figures, ``<scenario>_<figure>.png`` (:mod:`hil.analysis.figures`)."""
+    return f"{scenario}_*.png"
+
+
+def run_entries(scenarios) -> tuple[list[str], list[str]]:
+    """``(names, patterns)`` of everything a run of ``scenarios`` (their names) may create."""
+    scenarios = list(scenarios)
+    return [*RUN_FILES, *scenarios], [figure_pattern(n) for n in scenarios]
+
+
+def check_scenario_names(scenarios) -> None:
+    """Refuse, before anything runs, scenario names that would overwrite the run's own outputs.
+
+    ``scenarios`` is ``(name, source)`` pairs. A name that is one of :data:`RUN_FILES`, the
+    lock or the manifest, that is another scenario's figure, or that two scenarios share
+    would have one output written over another: :class:`OutputDirError` naming the scenario.
+    """
+    scenarios = list(scenarios)
+    names = [name for name, _ in scenarios]
+    reserved = (*RUN_FILES, LOCK_NAME, MANIFEST_NAME)
+    seen: dict[str, str] = {}
+    for name, source in scenarios:
+        if name in seen:
+            raise OutputDirError(
+                f"scenario name {name!r} of {source} is also the name of {seen[name]}: each scenario "
+                "writes under its name, so one would overwrite the other; rename one"
+            )
+        seen[name] = source
+        if name in reserved:
+            raise OutputDirError(
+                f"scenario name {name!r} of {source} is one of the run's own outputs "
+                f"({', '.join(reserved)}); rename the scenario"
+            )
+        other = next((o for o in names if o != name and fnmatch.fnmatchcase(name, figure_pattern(o))), None)
+        if other is not None:
+            raise OutputDirError(
+                f"scenario name {name!r} of {source} is the name of a figure of scenario {other!r}; "
+                "rename the scenario"
+            )
 
 
 def remove_entries(directory: Path, names) -> None:
@@ -60,7 +106,17 @@ class OutputDir:
     def __enter__(self) -> OutputDir:
         try:
             self.path.mkdir(parents=True, exist_ok=True)
-            fd = os.open(self.path / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise OutputDirError(f"cannot use output directory {self.path}: {exc.strerror}") from None
+        self._refuse_foreign()  # before the lock file exists: a refused directory is left as it was
+        lock = self.path / LOCK_NAME
+        created = False
+        try:
+            try:
+                fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o644)
+                created = True
+            except FileExistsError:  # a previous run's (or a running one's): not ours to remove
+                fd = os.open(lock, os.O_RDWR | os.O_CLOEXEC)
         except OSError as exc:
             raise OutputDirError(f"cannot use output directory {self.path}: {exc.strerror}") from None
         try:
@@ -74,6 +130,9 @@ class OutputDir:
         try:
             self._clear_previous()
         except BaseException:
+            if created:  # refused after all (the directory changed meanwhile): remove our own lock
+                with contextlib.suppress(OSError):
+                    lock.unlink()
             self.__exit__(None, None, None)
             raise
         return self
@@ -100,10 +159,8 @@ class OutputDir:
     def _entries(self) -> list[str]:
         return sorted(p.name for p in self.path.iterdir() if p.name not in (LOCK_NAME, MANIFEST_NAME))
 
-    def _clear_previous(self) -> None:
-        entries = self._entries()
-        if not entries:
-            return
+    def _foreign(self) -> list[str]:
+        """The entries that the previous run's manifest does not list (all of them without one)."""
         manifest = self._manifest() or {"entries": [], "patterns": []}
         names = set(manifest.get("entries", []))
         patterns = list(manifest.get("patterns", []))
@@ -111,14 +168,20 @@ class OutputDir:
         def ours(name: str) -> bool:
             return name in names or any(fnmatch.fnmatchcase(name, p) for p in patterns)
 
-        foreign = [e for e in entries if not ours(e)]
+        return [e for e in self._entries() if not ours(e)]
+
+    def _refuse_foreign(self) -> None:
+        foreign = self._foreign()
         if foreign:
             shown = ", ".join(foreign[:FOREIGN_SHOWN]) + (", ..." if len(foreign) > FOREIGN_SHOWN else "")
             raise OutputDirError(
                 f"{self.path} holds {len(foreign)} entries that {self.tool} did not write ({shown}); "
                 "give an empty or new --out directory"
             )
-        remove_entries(self.path, entries)
+
+    def _clear_previous(self) -> None:
+        self._refuse_foreign()  # again, under the lock
+        remove_entries(self.path, self._entries())
 
     # -- this run -----------------------------------------------------------------------------
 

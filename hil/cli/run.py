@@ -27,7 +27,7 @@ from hil.analysis.metrics import run_metrics
 from hil.bus.dbc import DBC_PATH
 from hil.bus.lockstep import EPOCH_S, MODES_HELP, check_epoch
 from hil.bus.udsbus.paths import check_channel
-from hil.cli.outdir import OutputDir
+from hil.cli.outdir import OutputDir, check_scenario_names, run_entries
 from hil.cli.sim import IMPROVEMENT_NOTE, add_model_arguments, model_for, model_words, scenario_names
 from hil.control.reference import PassiveController
 from hil.errors import CliError, RunFailed, Terminated
@@ -225,6 +225,7 @@ def _reason(exc: BaseException) -> str:
 
 def _do_run(args) -> int:
     scenarios = [load_scenario(n) for n in scenario_names(args.scenario)]
+    check_scenario_names((sc.name, sc.source) for sc in scenarios)
     faults_per_scenario = {sc.name: _faults(args, sc) for sc in scenarios}
     ensure_bus_available(args.channel)
     _check_ecu(args, scenarios)
@@ -233,10 +234,7 @@ def _do_run(args) -> int:
     controller = f"firmware over CAN ({args.mode})"
     with OutputDir(args.out) as out:
         run_dirs = {sc.name: out.child(sc.name) for sc in scenarios}
-        out.begin(
-            ["summary.json", "report.md", *run_dirs],
-            [f"{name}_*.png" for name in run_dirs],
-        )
+        out.begin(*run_entries(run_dirs))
         summary = report.new_summary(command, controller, DEFAULT_SUBSTEPS, damper.coil_time_constant_s)
         summary["complete"] = False
         previous_sigterm = signal.signal(signal.SIGTERM, _raise_terminated)

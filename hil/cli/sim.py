@@ -9,6 +9,7 @@ from pathlib import Path
 from hil.analysis import report
 from hil.analysis.describe import describe
 from hil.analysis.sensitivity import VARIANTS, sensitivity
+from hil.cli.outdir import check_scenario_names
 from hil.control.family import CONTROLLERS as FAMILY
 from hil.control.reference import PassiveController, SkyhookReference
 from hil.errors import CliError
@@ -217,6 +218,7 @@ def _do_sim(args) -> int:
     if args.substeps < 1:
         raise CliError(f"--substeps: must be >= 1, got {args.substeps}")
     scenarios = [load_scenario(name) for name in scenario_names(args.scenario)]
+    check_scenario_names((sc.name, sc.source) for sc in scenarios)
     out_dir: Path = args.out
     out_dir.mkdir(parents=True, exist_ok=True)
     command = canonical_command(args)
