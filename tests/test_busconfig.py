@@ -62,11 +62,11 @@ def test_default_is_udsbus_vcan0(clean_config):
 
 
 def test_per_context_environment_moves_one_side_only(clean_config, monkeypatch):
-    monkeypatch.setenv("CAN_INTERFACE_ECU", "virtual")
+    monkeypatch.setenv("CAN_INTERFACE_ECU", "socketcan")
     monkeypatch.setenv("CAN_CHANNEL_ECU", "ecu-net")
     monkeypatch.setenv("CAN_BITRATE_ECU", "500000")
     assert busconfig.bus_config(busconfig.ECU) == {
-        "interface": "virtual",
+        "interface": "socketcan",
         "channel": "ecu-net",
         "bitrate": 500000,
     }
@@ -74,14 +74,14 @@ def test_per_context_environment_moves_one_side_only(clean_config, monkeypatch):
 
 
 def test_global_environment_applies_to_every_context(clean_config, monkeypatch):
-    monkeypatch.setenv("CAN_INTERFACE", "virtual")
+    monkeypatch.setenv("CAN_INTERFACE", "socketcan")
     monkeypatch.setenv("CAN_CHANNEL", "shared")
     for context in busconfig.CONTEXTS:
-        assert busconfig.bus_config(context) == {"interface": "virtual", "channel": "shared"}
+        assert busconfig.bus_config(context) == {"interface": "socketcan", "channel": "shared"}
 
 
 def test_context_variable_beats_the_global_one(clean_config, monkeypatch):
-    monkeypatch.setenv("CAN_INTERFACE", "virtual")
+    monkeypatch.setenv("CAN_INTERFACE", "socketcan")
     monkeypatch.setenv("CAN_CHANNEL", "shared")
     monkeypatch.setenv("CAN_CHANNEL_PLANT", "vcan2")
     monkeypatch.setenv("CAN_INTERFACE_PLANT", "udsbus")
@@ -90,13 +90,13 @@ def test_context_variable_beats_the_global_one(clean_config, monkeypatch):
 
 def test_can_conf_sections_per_context(clean_config):
     clean_config.write_text(
-        "[default]\ninterface = virtual\nchannel = dflt\n\n"
+        "[default]\ninterface = socketcan\nchannel = dflt\n\n"
         "[PLANT]\ninterface = udsbus\nchannel = vcan1\n\n"
         "[ECU]\nchannel = ecu\nfd = True\ndata_bitrate = 2000000\n"
     )
     assert busconfig.bus_config(busconfig.PLANT) == {"interface": "udsbus", "channel": "vcan1"}
     assert busconfig.bus_config(busconfig.ECU) == {
-        "interface": "virtual",
+        "interface": "socketcan",
         "channel": "ecu",
         "fd": True,
         "data_bitrate": 2000000,
@@ -104,7 +104,7 @@ def test_can_conf_sections_per_context(clean_config):
 
 
 def test_explicit_arguments_win(clean_config, monkeypatch):
-    monkeypatch.setenv("CAN_INTERFACE_ECU", "virtual")
+    monkeypatch.setenv("CAN_INTERFACE_ECU", "socketcan")
     monkeypatch.setenv("CAN_CHANNEL_ECU", "ecu-net")
     config = busconfig.bus_config(
         busconfig.ECU, interface="udsbus", channel="vcan4", receive_own_messages=True
@@ -117,19 +117,19 @@ def test_a_configured_channel_without_interface_stays_on_udsbus(clean_config, mo
     assert busconfig.bus_config(busconfig.PLANT) == {"interface": "udsbus", "channel": "vcan7"}
 
 
-def test_unknown_interface_is_python_cans_error(clean_config, monkeypatch):
+def test_unknown_interface_is_refused_with_python_cans_reason(clean_config, monkeypatch):
     monkeypatch.setenv("CAN_INTERFACE_ECU", "no-such-interface")
-    with pytest.raises(can.CanInterfaceNotImplementedError, match="no-such-interface"):
+    with pytest.raises(busconfig.BusConfigError, match='Unknown interface type "no-such-interface"'):
         busconfig.open_bus(busconfig.ECU)
 
 
 def test_add_bus_arguments_leave_unset_options_to_the_configuration(clean_config, captured, monkeypatch):
     parser = argparse.ArgumentParser()
     busconfig.add_bus_arguments(parser)
-    monkeypatch.setenv("CAN_INTERFACE_ECU", "virtual")
+    monkeypatch.setenv("CAN_INTERFACE_ECU", "socketcan")
     args = parser.parse_args([])
     busconfig.open_bus_from_args(busconfig.ECU, args)
-    assert captured[-1] == {"interface": "virtual", "channel": None}
+    assert captured[-1] == {"interface": "socketcan", "channel": None}
 
     args = parser.parse_args(
         ["-i", "udsbus", "-c", "vcan1", "-b", "500000", "--fd", "--data-bitrate", "2000000"]
@@ -148,10 +148,15 @@ def test_add_bus_arguments_with_prefix_for_two_buses(clean_config, captured):
     parser = argparse.ArgumentParser()
     busconfig.add_bus_arguments(parser, prefix="plant")
     busconfig.add_bus_arguments(parser, prefix="ecu")
-    args = parser.parse_args(["--plant-channel", "vcan0", "--ecu-interface", "virtual", "--ecu-channel", "x"])
+    args = parser.parse_args(
+        ["--plant-channel", "vcan0", "--ecu-interface", "socketcan", "--ecu-channel", "x"]
+    )
     busconfig.open_bus_from_args(busconfig.PLANT, args, prefix="plant")
     busconfig.open_bus_from_args(busconfig.ECU, args, prefix="ecu")
-    assert captured == [{"interface": "udsbus", "channel": "vcan0"}, {"interface": "virtual", "channel": "x"}]
+    assert captured == [
+        {"interface": "udsbus", "channel": "vcan0"},
+        {"interface": "socketcan", "channel": "x"},
+    ]
 
 
 def test_fallback_arguments_match_python_cans(clean_config):
@@ -168,3 +173,65 @@ def test_fallback_arguments_match_python_cans(clean_config):
         "data_bitrate": 2000000,
     }
     assert vars(parser.parse_args([])) == {}
+
+
+# --- configurations refused for every node and for hil run ----------------------------------------
+
+
+@pytest.mark.parametrize("context", busconfig.CONTEXTS)
+def test_python_can_virtual_is_refused_whatever_names_it(clean_config, monkeypatch, context):
+    with pytest.raises(busconfig.BusConfigError, match="one process only"):
+        busconfig.bus_config(context, interface="virtual")
+    monkeypatch.setenv(f"CAN_INTERFACE_{context}", "virtual")
+    with pytest.raises(busconfig.BusConfigError, match="virtual"):
+        busconfig.bus_config(context)
+
+
+def test_an_unknown_interface_in_the_environment_is_an_input_error(clean_config, monkeypatch):
+    monkeypatch.setenv("CAN_INTERFACE_PLANT", "nosuch")
+    with pytest.raises(busconfig.BusConfigError, match='PLANT bus: Unknown interface type "nosuch"'):
+        busconfig.bus_config(busconfig.PLANT)
+    assert busconfig.bus_config(busconfig.ECU)["interface"] == busconfig.DEFAULT_INTERFACE
+
+
+def test_a_config_variable_that_is_not_json_is_an_input_error(clean_config, monkeypatch):
+    monkeypatch.setenv("CAN_CONFIG_ECU", "{not json")
+    with pytest.raises(busconfig.BusConfigError, match="ECU bus"):
+        busconfig.bus_config(busconfig.ECU)
+
+
+def test_bus_config_errors_are_value_errors_and_cli_errors():
+    from hil.errors import CliError
+
+    assert issubclass(busconfig.BusConfigError, ValueError)
+    assert issubclass(busconfig.BusConfigError, CliError)
+
+
+@pytest.mark.parametrize("interface", ["virtual", "nosuch"])
+def test_nodes_refuse_a_bus_before_running_and_leave_no_file(
+    clean_config, monkeypatch, tmp_path, capsys, interface
+):
+    from hil.nodes import ecu_node, plant_node
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("CAN_INTERFACE", interface)
+    assert ecu_node.main(["--stats", "ecu.json", "--events", "ev.jsonl"]) == 2
+    err = capsys.readouterr()
+    assert ecu_node.READY_LINE not in err.out  # refused before it says it is on the bus
+    assert err.err.startswith("ecu: error: the ECU bus") and len(err.err.splitlines()) == 1
+    assert plant_node.main(["--scenario", "roll", "--quiet"]) == 2  # its trace: ./truth.csv
+    err = capsys.readouterr().err
+    assert err.startswith("plant: error: the PLANT bus") and len(err.splitlines()) == 1
+    assert (
+        list(tmp_path.iterdir()) == [clean_config] if clean_config.exists() else not list(tmp_path.iterdir())
+    )
+
+
+@pytest.mark.parametrize("option", ["--trace", "--stats"])
+def test_the_plant_refuses_an_output_that_is_a_directory_before_running(tmp_path, capsys, option):
+    from hil.nodes import plant_node
+
+    argv = ["--scenario", "roll", "--quiet", "--trace", str(tmp_path / "t.csv"), option, str(tmp_path)]
+    assert plant_node.main(argv) == 2
+    assert capsys.readouterr().err.strip() == f"plant: error: {option}: {tmp_path}: Is a directory"
+    assert list(tmp_path.iterdir()) == []

@@ -25,6 +25,12 @@ bus while the plant stays on whatever it was given, and a ``can.conf`` such as::
     fd = True
 
 configures both without touching the command lines.
+
+A configuration that names an interface python-can does not know, carries a
+``CAN_CONFIG_<CTX>`` that is not JSON, or names python-can's ``virtual`` interface (its
+buses meet only inside one process, and the plant, the ECU and ``hil run``'s logger are
+separate processes) is refused by :func:`bus_config` with a :class:`BusConfigError`, the
+same for every node and for ``hil run``.
 """
 
 from __future__ import annotations
@@ -35,6 +41,8 @@ from typing import Any
 import can
 import can.util
 
+from hil.errors import InputError
+
 PLANT = "PLANT"
 ECU = "ECU"
 CONTEXTS = (PLANT, ECU)
@@ -42,6 +50,12 @@ DEFAULT_INTERFACE = "udsbus"
 DEFAULT_CHANNEL = "vcan0"
 #: Namespace attributes that ``add_bus_arguments`` defines and ``open_bus_from_args`` reads.
 BUS_ARGUMENTS = ("interface", "channel", "bitrate", "fd", "data_bitrate", "timing", "bus_kwargs")
+#: Interfaces whose buses do not reach another process: refused for every context.
+IN_PROCESS_INTERFACES = ("virtual",)
+
+
+class BusConfigError(InputError):
+    """A node's bus configuration that cannot work: an unknown or in-process interface, bad JSON."""
 
 
 def interface_configured(context: str, config_file=None) -> bool:
@@ -70,12 +84,27 @@ def bus_config(
         explicit["interface"] = interface
     if channel is not None:
         explicit["channel"] = channel
-    if "interface" not in explicit and not interface_configured(context, config_file):
-        explicit["interface"] = DEFAULT_INTERFACE
-    config = dict(can.util.load_config(path=config_file, config=explicit, context=context))
-    if config.get("interface") == DEFAULT_INTERFACE and config.get("channel") is None:
+    try:
+        if "interface" not in explicit and not interface_configured(context, config_file):
+            explicit["interface"] = DEFAULT_INTERFACE
+        config = dict(can.util.load_config(path=config_file, config=explicit, context=context))
+    except can.CanInterfaceNotImplementedError as exc:
+        raise BusConfigError(f"the {context} bus: {exc} ({_SOURCES})") from None
+    except ValueError as exc:  # CAN_CONFIG_<CTX> or CAN_CONFIG that is not JSON
+        raise BusConfigError(f"the {context} bus: a configuration that is not valid: {exc}") from None
+    interface = config.get("interface")
+    if interface in IN_PROCESS_INTERFACES:
+        raise BusConfigError(
+            f"the {context} bus is python-can's '{interface}' interface, which connects the buses of "
+            "one process only: the plant, the ECU and the run's logger are separate processes and "
+            "would never hear each other; use udsbus (the default) or a real interface"
+        )
+    if interface == DEFAULT_INTERFACE and config.get("channel") is None:
         config["channel"] = DEFAULT_CHANNEL
     return config
+
+
+_SOURCES = "set by -i, CAN_INTERFACE_<CONTEXT>, CAN_INTERFACE, can.conf or can.rc"
 
 
 def open_bus(

@@ -63,8 +63,9 @@ from firmware_py.messages import (
     PLANT_STATUS_LENGTH,
     unpack_plant_status,
 )
-from hil.bus.config import add_bus_arguments, bus_config, open_bus_from_args
+from hil.bus.config import BusConfigError, add_bus_arguments, bus_config, open_bus_from_args
 from hil.bus.lockstep import MARKER_IDS, MODES, MODES_HELP, GroupTracker, is_marker
+from hil.files import check_output
 from hil.nodes.gcpause import no_gc_pauses
 from hil.twin.backends import DEFAULT_BACKEND, ECU_BACKENDS, FirmwareError, PythonFirmware, open_firmware
 from hil.twin.calibration import CALIBRATIONS, DEFAULT_CALIBRATION, CalibrationError, load_calibration
@@ -289,14 +290,24 @@ def open_node_firmware(ecu: str, calibration: str, build_dir: Path | None = None
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    for option, path in (("--stats", args.stats), ("--events", args.events)):
+        try:  # before READY: a directory or a missing one is refused, not found at the end
+            check_output(path) if path is not None else None
+        except OSError as exc:
+            print(f"ecu: error: {option}: {exc.filename}: {exc.strerror}", file=sys.stderr)
+            return 2
+    try:
+        cfg = bus_config(
+            CONTEXT, interface=getattr(args, "interface", None), channel=getattr(args, "channel", None)
+        )
+    except BusConfigError as exc:  # an unknown or in-process interface: refused before anything
+        print(f"ecu: error: {exc}", file=sys.stderr)
+        return 2
     try:
         firmware = open_node_firmware(args.ecu, args.calibration, args.build_dir)
     except (FirmwareError, CalibrationError) as exc:
         print(f"ecu: error: {exc}", file=sys.stderr)
         return 2
-    cfg = bus_config(
-        CONTEXT, interface=getattr(args, "interface", None), channel=getattr(args, "channel", None)
-    )
     extra = {"fd": True}
     if cfg.get("interface") == "udsbus":
         extra["preserve_timestamps"] = args.mode == "lockstep"

@@ -47,8 +47,9 @@ from firmware_py.messages import (
     SCENARIO_PITCH_BUMP,
     SCENARIO_ROLL_BUMP,
 )
-from hil.bus.config import add_bus_arguments, bus_config, open_bus_from_args
+from hil.bus.config import BusConfigError, add_bus_arguments, bus_config, open_bus_from_args
 from hil.bus.lockstep import EPOCH_S, MODES, MODES_HELP, GroupTracker, check_epoch, is_marker
+from hil.files import check_output
 from hil.nodes.gcpause import no_gc_pauses
 from plant.can_io import PLANT_STATUS_PERIOD_TICKS, CommandRx, DamperDriver, SensorTx, StatusTx
 from plant.models import MODELS, damper_for, design_name, get_model
@@ -485,8 +486,17 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"plant: error: --epoch: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    for option, path in (("--trace", args.trace), ("--stats", args.stats)):
+        try:  # before the run: a directory or a missing one is refused, not found at the end
+            check_output(path) if path is not None else None
+        except OSError as exc:
+            print(f"plant: error: {option}: {exc.filename}: {exc.strerror}", file=sys.stderr)
+            return EXIT_USAGE
     try:
         bus = open_node_bus(args, args.mode)
+    except BusConfigError as exc:
+        print(f"plant: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     except (can.CanError, ValueError, OSError) as exc:
         print(f"plant: error: cannot open the bus: {exc}", file=sys.stderr)
         return EXIT_ERROR

@@ -27,19 +27,12 @@ import can
 
 from hil.bus import config as busconfig
 from hil.bus.udsbus import paths as udspaths
-from hil.errors import CliError
 
 CONTEXTS = (busconfig.PLANT, busconfig.ECU, "LOGGER")
 PRIVATE_PREFIX = "run-"
 HUB_EXIT_TIMEOUT_S = 3.0
 HUB_EXIT_POLL_S = 0.02
 HUB_LOG_NAME = "hub.log"
-#: Interfaces whose buses do not reach another process.
-IN_PROCESS_INTERFACES = ("virtual",)
-
-
-class BusRefused(CliError):
-    """A bus configuration on which the run's separate processes cannot meet."""
 
 
 class RunBus:
@@ -56,13 +49,7 @@ class RunBus:
         configured = [c for c in CONTEXTS if busconfig.interface_configured(c)]
         if configured:
             for context in CONTEXTS:
-                interface = busconfig.bus_config(context).get("interface")
-                if interface in IN_PROCESS_INTERFACES:
-                    raise BusRefused(
-                        f"the {context} bus is python-can's '{interface}' interface, which connects the "
-                        "buses of one process only: the plant and the ECU are separate processes and "
-                        "would never hear each other; use udsbus (the default) or a real interface"
-                    )
+                busconfig.bus_config(context)  # refuses an unknown or in-process interface
             self.description = "configured (" + ", ".join(configured) + ")"
             return
         if shared_channel is not None:
