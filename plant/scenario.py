@@ -633,7 +633,11 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario {source}: invalid TOML ({exc})") from None
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise ScenarioError(f"scenario {source}: invalid TOML (arrays or tables nested too deep)") from None
     try:
         return scenario_from_dict(data, source)
     except ScenarioError as exc:
         raise ScenarioError(f"scenario {source}: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"scenario {source}: a value is nested too deep") from None

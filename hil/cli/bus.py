@@ -5,10 +5,17 @@ from __future__ import annotations
 import argparse
 import math
 
+from hil.errors import InputError
+
 
 def _do_bus(args: argparse.Namespace) -> int:
     from hil.bus.udsbus import hub  # imported when used: keeps ``hil --help`` fast
+    from hil.bus.udsbus.paths import check_channel
 
+    try:
+        check_channel(args.channel)
+    except ValueError as exc:  # refused here, as every other input: hil bus: error: ..., status 2
+        raise InputError(str(exc)) from None
     return hub.run(args)
 
 

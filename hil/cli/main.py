@@ -80,9 +80,45 @@ def discard_stdout() -> None:
 
 
 def _is_scenario_error(exc: BaseException) -> bool:
-    """A ``plant.scenario.ScenarioError``, checked without importing the plant (it may not be loaded)."""
+    """A ``plant.scenario.ScenarioError``, checked without importing the plant (it may not be loaded).
+
+    The plant imports nothing from the host tools, so its input error cannot be a
+    :class:`~hil.errors.CliError`; it is the one input error of another package.
+    """
     scenario = sys.modules.get("plant.scenario")
     return scenario is not None and isinstance(exc, scenario.ScenarioError)
+
+
+def os_error_line(exc: OSError) -> str:
+    """``PATH: reason`` of an ``OSError``: ``[Errno 21] Is a directory: 'x'`` reads ``x: Is a directory``."""
+    if isinstance(exc, CliError) or not exc.strerror:
+        return str(exc)
+    where = f"{exc.filename}: " if exc.filename is not None else ""
+    return f"{where}{exc.strerror}"
+
+
+def error_line(exc: BaseException) -> tuple[str, int] | None:
+    """``(message, exit status)`` of an exception that is the user's, not a bug; else ``None``.
+
+    The user's: the project's errors (:class:`~hil.errors.CliError`, with their own exit
+    status), a scenario file's (:class:`plant.scenario.ScenarioError`), and an ``OSError``
+    (a file that cannot be read or written, a full disk). Anything else - a ``ValueError`` or
+    ``KeyError`` raised by our own code - is a bug and keeps its traceback.
+    """
+    if isinstance(exc, CliError):
+        message = os_error_line(exc) if isinstance(exc, OSError) else str(exc)
+        return message, exc.exit_status
+    if _is_scenario_error(exc):
+        return str(exc), 2
+    if isinstance(exc, OSError):
+        return os_error_line(exc), 2
+    return None
+
+
+def one_line(text: str) -> str:
+    """The first line of ``text`` (an error message is one line; a quoted file may bring more)."""
+    lines = text.strip().splitlines()
+    return lines[0] if lines else text
 
 
 def main(argv=None) -> int:
@@ -97,14 +133,16 @@ def main(argv=None) -> int:
         # coreutils do (before OSError, of which BrokenPipeError is a subclass)
         discard_stdout()
         return 0
-    except (CliError, OSError, ValueError) as exc:
-        if isinstance(exc, ValueError) and not _is_scenario_error(exc):
-            raise
-        print(f"hil {args.command}: error: {exc}", file=sys.stderr)
-        return getattr(exc, "exit_status", 2)
     except KeyboardInterrupt:
         print(f"hil {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        known = error_line(exc)
+        if known is None:
+            raise  # a bug: the traceback is what a report of it needs
+        message, status = known
+        print(f"hil {args.command}: error: {one_line(message)}", file=sys.stderr)
+        return status
 
 
 if __name__ == "__main__":

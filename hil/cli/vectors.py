@@ -20,12 +20,13 @@ def _do_vectors(args: argparse.Namespace) -> int:
 
     if args.set == FAULTS_SET and args.scenario is not None:
         raise CliError("--scenario applies to the roll set only (a SIL run); faults is a scripted stream")
-    try:
-        paths = write_vector_set(
-            args.out, args.set if args.set == FAULTS_SET else args.scenario or "roll", args.ticks
-        )
-    except FileExistsError as exc:
-        raise CliError(str(exc)) from exc
+    if args.set != FAULTS_SET and args.scenario is not None:
+        from plant.scenario import load_scenario
+
+        load_scenario(args.scenario)  # a bad scenario refused before --out is made
+    paths = write_vector_set(  # an --out that is a file: an OSError, one line at the boundary
+        args.out, args.set if args.set == FAULTS_SET else args.scenario or "roll", args.ticks
+    )
     for path in paths:
         print(f"wrote {path}")
     return 0
