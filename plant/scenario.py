@@ -620,6 +620,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         source = f"<built-in {text_name}>"
     else:
         path = Path(name_or_path)
+        if path.exists() and not path.is_file():
+            kind = "a directory" if path.is_dir() else "not a regular file"
+            raise ScenarioError(f"scenario {text_name!r}: is {kind}, not a scenario TOML file")
         if not path.is_file():
             raise ScenarioError(
                 f"scenario {text_name!r}: no such file and not one of {list(BUILTIN_SCENARIOS)}"

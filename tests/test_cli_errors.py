@@ -108,3 +108,68 @@ def test_input_errors_are_also_the_builtins_they_resemble():
     assert issubclass(InputError, ValueError) and issubclass(InputError, CliError)
     assert issubclass(InputFileError, OSError) and issubclass(InputFileError, CliError)
     assert str(InputFileError("a.log: is a directory")) == "a.log: is a directory"
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "says"),
+    [
+        ("db.toml", 'name = "x"\n', "expected database format"),
+        ("db.dbc", 'VERSION "x"\nBO_ garbage\n', "Invalid syntax at line 2"),
+        ("db.dbc", b"\xff\xfe\x00".decode("latin-1"), "db.dbc: "),
+    ],
+)
+def test_a_database_that_is_not_one_is_one_line(tmp_path, capsys, name, text, says):
+    db = tmp_path / name
+    db.write_text(text, encoding="latin-1")
+    assert cli.main(["busload", "--dbc", str(db)]) == 2
+    line = _one_line(capsys.readouterr().err, "busload")
+    assert says in line and str(db) in line
+
+
+@pytest.mark.parametrize(
+    ("variable", "value", "says"),
+    [
+        ("CAN_CONFIG", "{not json", "configuration that is not valid"),
+        ("CAN_CONFIG_ECU", "[1,", "configuration that is not valid"),
+        ("CAN_INTERFACE_ECU", "virtual", "one process only"),
+        ("HIL_NODE_CPUS", "abc", "HIL_NODE_CPUS: expected auto, off or a comma list"),
+    ],
+)
+def test_a_bad_environment_variable_is_refused_before_anything_runs(
+    monkeypatch, tmp_path, capsys, variable, value, says
+):
+    monkeypatch.setenv(variable, value)
+    out = tmp_path / "o"
+    assert cli.main(["run", "--scenario", "roll", "--out", str(out), "--quiet"]) == 2
+    assert says in _one_line(capsys.readouterr().err, "run")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["run", "sim"])
+@pytest.mark.parametrize("kind", ["directory", "fifo", "not utf-8"])
+def test_a_scenario_path_that_is_no_scenario_file_is_one_line(tmp_path, capsys, command, kind):
+    path = tmp_path / "s.toml"
+    if kind == "directory":
+        path.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(path)
+    else:
+        path.write_bytes(b"name = \xff\n")
+    out = tmp_path / "o"
+    assert cli.main([command, "--scenario", str(path), "--out", str(out)]) == 2
+    line = _one_line(capsys.readouterr().err, command)
+    assert str(path) in line
+    assert {"directory": "is a directory", "fifo": "not a regular file", "not utf-8": "cannot read"}[
+        kind
+    ] in line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("option", ["--stats", "--events"])
+def test_the_ecu_node_refuses_an_output_that_is_a_directory_before_ready(tmp_path, capsys, option):
+    from hil.nodes import ecu_node
+
+    assert ecu_node.main([option, str(tmp_path)]) == 2
+    err = capsys.readouterr()
+    assert ecu_node.READY_LINE not in err.out
+    assert err.err.strip() == f"ecu: error: {option}: {tmp_path}: Is a directory"

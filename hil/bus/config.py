@@ -60,13 +60,16 @@ class BusConfigError(InputError):
 
 def interface_configured(context: str, config_file=None) -> bool:
     """True if any of ``load_config``'s sources names an interface for ``context``."""
-    sources = (
-        can.rc,
-        can.util.load_environment_config(context),
-        can.util.load_environment_config(),
-        can.util.load_file_config(config_file, context),
-        can.util.load_file_config(config_file),
-    )
+    try:
+        sources = (
+            can.rc,
+            can.util.load_environment_config(context),
+            can.util.load_environment_config(),
+            can.util.load_file_config(config_file, context),
+            can.util.load_file_config(config_file),
+        )
+    except ValueError as exc:  # CAN_CONFIG_<CTX> or CAN_CONFIG that is not JSON
+        raise BusConfigError(f"the {context} bus: a configuration that is not valid: {exc}") from None
     return any(source.get("interface") or source.get("bustype") for source in sources)
 
 

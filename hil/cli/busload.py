@@ -18,8 +18,9 @@ def _do_busload(args: argparse.Namespace) -> int:
     try:
         db = cantools.database.load_file(str(args.dbc), strict=True)
         report = bus_load(db)
-    except (cantools.database.UnsupportedDatabaseFormatError, BusLoadError) as exc:
-        raise CliError(f"{args.dbc}: {exc}") from exc
+    except (cantools.database.UnsupportedDatabaseFormatError, BusLoadError, ValueError) as exc:
+        # ValueError: an extension cantools does not know, text that is not UTF-8
+        raise CliError(f"{args.dbc}: {exc}") from None
     print(f"Database: {args.dbc}")
     print(format_report(report))
     return 0

@@ -30,13 +30,13 @@ from hil.bus.udsbus.paths import check_channel
 from hil.cli.outdir import OutputDir, check_scenario_names, run_entries
 from hil.cli.sim import IMPROVEMENT_NOTE, add_model_arguments, model_for, model_words, scenario_names
 from hil.control.reference import PassiveController
-from hil.errors import CliError, RunFailed, Terminated
+from hil.errors import CliError, InputError, RunFailed, Terminated
 from hil.faults.inserter import unwrap_tick
 from hil.faults.spec import KINDS, FaultSpecError, check_faults_in_run, faults_from_toml, parse_faults
 from hil.logs.candump import LogFormatError, parse_candump_line, read_candump_log
 from hil.logs.formats import write_formats
 from hil.logs.inspect import inspect_frames
-from hil.nodes.launch import calibration_for_model, prepare_ecu
+from hil.nodes.launch import calibration_for_model, node_cpus, prepare_ecu
 from hil.nodes.plant_node import MODES, read_trace
 from hil.nodes.run import ensure_bus_available, run_hil
 from hil.progress import Progress
@@ -228,6 +228,10 @@ def _do_run(args) -> int:
     check_scenario_names((sc.name, sc.source) for sc in scenarios)
     faults_per_scenario = {sc.name: _faults(args, sc) for sc in scenarios}
     ensure_bus_available(args.channel)
+    try:
+        node_cpus()  # $HIL_NODE_CPUS refused before anything runs, not when the first scenario starts
+    except CliError as exc:
+        raise InputError(str(exc)) from None
     _check_ecu(args, scenarios)
     command = canonical_command(args)
     damper = damper_for(model_for(scenarios[0], args.model, args.supply_v))
