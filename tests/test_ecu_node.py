@@ -106,3 +106,14 @@ def test_receive_queue_is_bounded(buses):
     for msg in (fd(0x000, bytes(8)), can.Message(is_error_frame=True)):
         assert node.receive(msg) is False
     assert node.rx_ignored == 2
+
+
+@pytest.mark.parametrize("value", ["-5", "x"])
+def test_a_bad_first_run_index_is_a_usage_error_before_ready(value, capsys):
+    from hil.nodes import ecu_node
+
+    with pytest.raises(SystemExit) as exit_:
+        ecu_node.main(["--first-run", value])
+    assert exit_.value.code == 2
+    err = capsys.readouterr()
+    assert ecu_node.READY_LINE not in err.out and "--first-run" in err.err

@@ -241,6 +241,16 @@ class EcuNode:
                 last_run = now
 
 
+def _run_index(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil-ecu", description=__doc__.splitlines()[0])
     parser.add_argument("--mode", choices=MODES, default="lockstep", help=MODES_HELP)
@@ -269,7 +279,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--events", type=Path, default=None, help="write state changes and counter steps as JSON lines"
     )
     parser.add_argument(
-        "--first-run", type=int, default=0, help="index of the first task run in the events (a restart)"
+        "--first-run",
+        type=_run_index,
+        default=0,
+        help="index of the first task run in the events (a restart)",
     )
     add_bus_arguments(parser)
     return parser
