@@ -173,3 +173,14 @@ def test_hil_inspect_json_onto_a_directory_is_one_line(tmp_path):
     result = _hil("inspect", str(_a_log()), "--json", str(tmp_path))
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [f"hil inspect: error: {tmp_path}: Is a directory"]
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="making a character device needs root")
+def test_hil_inspect_json_onto_a_character_device_keeps_the_device(tmp_path):
+    null = tmp_path / "null"
+    os.mknod(null, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+    before = _device_stat(str(null))
+    result = _hil("inspect", str(_a_log()), "--json", str(null))
+    assert result.returncode in (0, 3), result.stderr
+    assert _device_stat(str(null)) == before and stat.S_ISCHR(before[0])
+    assert _device_stat(os.devnull)[0] == stat.S_IFCHR  # and the machine's own is untouched

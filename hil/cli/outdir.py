@@ -31,7 +31,9 @@ MANIFEST_TOOL = "hil run"
 FOREIGN_SHOWN = 3
 #: The files a run (``hil run``, ``hil sim``) writes at the top of its directory, beside one
 #: entry per scenario (``hil run``: a directory of the scenario's name) and its figures.
-RUN_FILES = ("summary.json", "report.md")
+SUMMARY_NAME = "summary.json"
+REPORT_NAME = "report.md"
+RUN_FILES = (SUMMARY_NAME, REPORT_NAME)
 
 
 def figure_pattern(scenario: str) -> str:

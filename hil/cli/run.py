@@ -27,7 +27,7 @@ from hil.analysis.metrics import run_metrics
 from hil.bus.dbc import DBC_PATH
 from hil.bus.lockstep import EPOCH_S, MODES_HELP, check_epoch
 from hil.bus.udsbus.paths import check_channel
-from hil.cli.outdir import OutputDir, check_scenario_names, run_entries
+from hil.cli.outdir import REPORT_NAME, SUMMARY_NAME, OutputDir, check_scenario_names, run_entries
 from hil.cli.sim import IMPROVEMENT_NOTE, add_model_arguments, model_for, model_words, scenario_names
 from hil.control.reference import PassiveController
 from hil.errors import CliError, InputError, RunFailed, Terminated
@@ -269,7 +269,7 @@ def _do_run(args) -> int:
         if isinstance(error, KeyboardInterrupt):
             raise error
         if isinstance(error, (RunFailed, OSError, CliError)):
-            raise RunFailed(f"{summary['reason']} (summary: {out.path / 'summary.json'})") from None
+            raise RunFailed(f"{summary['reason']} (summary: {out.path / SUMMARY_NAME})") from None
         raise error
     return EXIT_VALID if summary["validity"]["valid"] else EXIT_INVALID
 
@@ -287,9 +287,9 @@ def _finish(summary: dict, out: OutputDir) -> None:
     summary["validity"] = {"valid": not reasons, "reasons": reasons, "checked": checked}
     out_dir = out.path
     try:
-        report.write_summary(summary, out_dir / "summary.json")
+        report.write_summary(summary, out_dir / SUMMARY_NAME)
         if summary["complete"]:
-            report.write_report(summary, out_dir / "report.md")
+            report.write_report(summary, out_dir / REPORT_NAME)
     finally:
         out.finish()
     if not summary["complete"]:
@@ -306,7 +306,7 @@ def _finish(summary: dict, out: OutputDir) -> None:
 
 def written_lines(out_dir: Path, summary: dict) -> list[str]:
     """The closing lines: every file the run wrote, by where it is, and how to read its percentages."""
-    lines = [f"wrote {out_dir / 'summary.json'}, {out_dir / 'report.md'}"]
+    lines = [f"wrote {out_dir / SUMMARY_NAME}, {out_dir / REPORT_NAME}"]
     figures_written = [f for block in summary["scenarios"].values() for f in block.get("figures", [])]
     if figures_written:
         lines.append(f"wrote {len(figures_written)} figures in {out_dir}: {', '.join(figures_written)}")

@@ -9,7 +9,7 @@ from pathlib import Path
 from hil.analysis import report
 from hil.analysis.describe import describe
 from hil.analysis.sensitivity import VARIANTS, sensitivity
-from hil.cli.outdir import check_scenario_names
+from hil.cli.outdir import REPORT_NAME, SUMMARY_NAME, check_scenario_names
 from hil.control.family import CONTROLLERS as FAMILY
 from hil.control.reference import PassiveController, SkyhookReference
 from hil.errors import CliError
@@ -242,8 +242,8 @@ def _do_sim(args) -> int:
                 f"accel {imp['body_accel']:+6.1f} %, max current "
                 f"{block['semi_active']['current_a']['max']:.3f} A  ({time.perf_counter() - t0:.1f} s)"
             )
-    report.write_summary(summary, out_dir / "summary.json")
-    report.write_report(summary, out_dir / "report.md")
+    report.write_summary(summary, out_dir / SUMMARY_NAME)
+    report.write_report(summary, out_dir / REPORT_NAME)
     for line in written_lines(out_dir, summary):
         print(line)
     return 0
@@ -252,7 +252,7 @@ def _do_sim(args) -> int:
 def written_lines(out_dir: Path, summary: dict) -> list[str]:
     """The closing lines: every file the run wrote, grouped, and how to read its percentages."""
     figures = [f for block in summary["scenarios"].values() for f in block.get("figures", [])]
-    lines = [f"wrote {out_dir / 'summary.json'}, {out_dir / 'report.md'}"]
+    lines = [f"wrote {out_dir / SUMMARY_NAME}, {out_dir / REPORT_NAME}"]
     if figures:
         lines.append(f"wrote {len(figures)} figures in {out_dir}: {', '.join(figures)}")
     lines.append(IMPROVEMENT_NOTE)
