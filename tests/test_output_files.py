@@ -184,3 +184,19 @@ def test_hil_inspect_json_onto_a_character_device_keeps_the_device(tmp_path):
     assert result.returncode in (0, 3), result.stderr
     assert _device_stat(str(null)) == before and stat.S_ISCHR(before[0])
     assert _device_stat(os.devnull)[0] == stat.S_IFCHR  # and the machine's own is untouched
+
+
+def test_a_fifo_whose_reader_goes_away_is_an_error_not_a_broken_pipe(tmp_path):
+    fifo = tmp_path / "short.json"
+    os.mkfifo(fifo)
+
+    def read_one_byte():
+        with open(fifo, "rb") as f:
+            f.read(1)
+
+    thread = threading.Thread(target=read_one_byte, daemon=True)
+    thread.start()
+    with pytest.raises(OutputFileError, match="reader went away") as raised:
+        write_bytes_atomic(fifo, b"x" * 8_000_000)  # far more than a pipe buffer holds
+    assert not isinstance(raised.value, BrokenPipeError)  # hil's main takes that for its stdout
+    thread.join(timeout=30)
