@@ -1,7 +1,9 @@
 """The output directory of ``hil run``: one run at a time, never mixed with an earlier one.
 
 :class:`OutputDir` holds an exclusive lock (``.hil-run.lock``) for the run, so a second
-run into the same directory is refused instead of interleaving its files. It keeps a
+run into the same directory is refused instead of interleaving its files. A directory it
+refuses is left as it was: a lock file the refused run made is removed, one that was
+there (a previous run's) is kept. It keeps a
 manifest (``.hil-run.json``) of what ``hil run`` wrote there: a new run removes exactly
 those entries of the previous run, and refuses a directory holding anything else, so it
 never deletes or overwrites a file it did not write. The manifest is written when the run
@@ -110,7 +112,6 @@ class OutputDir:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise OutputDirError(f"cannot use output directory {self.path}: {exc.strerror}") from None
-        self._refuse_foreign()  # before the lock file exists: a refused directory is left as it was
         lock = self.path / LOCK_NAME
         created = False
         try:
@@ -130,9 +131,9 @@ class OutputDir:
             ) from None
         self._lock_fd = fd
         try:
-            self._clear_previous()
+            self._clear_previous()  # a subclass's own rules too (hil sweep's directory)
         except BaseException:
-            if created:  # refused after all (the directory changed meanwhile): remove our own lock
+            if created:  # refused: the directory is left as it was, without the lock file we made
                 with contextlib.suppress(OSError):
                     lock.unlink()
             self.__exit__(None, None, None)
@@ -182,7 +183,7 @@ class OutputDir:
             )
 
     def _clear_previous(self) -> None:
-        self._refuse_foreign()  # again, under the lock
+        self._refuse_foreign()
         remove_entries(self.path, self._entries())
 
     # -- this run -----------------------------------------------------------------------------
