@@ -263,6 +263,17 @@ def test_a_refused_directory_keeps_a_lock_file_it_already_had(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME, "notes.txt"]
 
 
+def test_a_directory_hil_sweep_refuses_keeps_no_lock_file_either(tmp_path):
+    from hil.cli.sweep import SweepDir
+
+    out = tmp_path / "s"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(OutputDirError, match="notes.txt"):
+        SweepDir(out, "0" * 64, "a sweep").__enter__()
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
 def test_an_accepted_directory_gets_the_lock_while_the_run_holds_it(tmp_path):
     out = tmp_path / "o"
     with OutputDir(out):
