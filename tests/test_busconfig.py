@@ -222,9 +222,18 @@ def test_nodes_refuse_a_bus_before_running_and_leave_no_file(
     assert plant_node.main(["--scenario", "roll", "--quiet"]) == 2  # its trace: ./truth.csv
     err = capsys.readouterr().err
     assert err.startswith("plant: error: the PLANT bus") and len(err.splitlines()) == 1
-    assert (
-        list(tmp_path.iterdir()) == [clean_config] if clean_config.exists() else not list(tmp_path.iterdir())
-    )
+    assert not list(tmp_path.iterdir())  # no truth.csv, no stats, no events
+
+
+def test_nodes_refuse_virtual_given_as_an_option(clean_config, monkeypatch, tmp_path, capsys):
+    from hil.nodes import ecu_node, plant_node
+
+    monkeypatch.chdir(tmp_path)
+    assert ecu_node.main(["-i", "virtual"]) == 2
+    assert ecu_node.READY_LINE not in capsys.readouterr().out
+    assert plant_node.main(["-i", "virtual", "--quiet"]) == 2
+    assert "one process only" in capsys.readouterr().err
+    assert not (tmp_path / "truth.csv").exists()
 
 
 @pytest.mark.parametrize("option", ["--trace", "--stats"])
