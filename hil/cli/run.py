@@ -26,17 +26,17 @@ from hil.analysis.hil_stats import hil_stats, hil_timing
 from hil.analysis.metrics import run_metrics
 from hil.bus.dbc import DBC_PATH
 from hil.bus.lockstep import EPOCH_S
-from hil.cli.outdir import OutputDir
+from hil.cli.outdir import REPORT_NAME, SUMMARY_NAME, OutputDir, check_scenario_names, run_entries
 from hil.cli.sim import IMPROVEMENT_NOTE, model_for, model_words, scenario_names
 from hil.control.reference import PassiveController
-from hil.errors import CliError, RunFailed, Terminated
+from hil.errors import CliError, InputError, RunFailed, Terminated
 from hil.faults.inserter import unwrap_tick
 from hil.faults.journal import JournalError, read_journals
 from hil.faults.spec import FaultSpecError, check_faults_in_run, faults_from_toml, parse_faults
 from hil.logs.candump import LogFormatError, parse_candump_line, read_candump_log
 from hil.logs.formats import write_formats
 from hil.logs.inspect import inspect_frames
-from hil.nodes.launch import calibration_for_model, prepare_ecu
+from hil.nodes.launch import calibration_for_model, node_cpus, prepare_ecu
 from hil.nodes.plant_node import read_trace
 from hil.nodes.run import ensure_bus_available, run_hil
 from hil.progress import Progress
@@ -116,18 +116,20 @@ def _reason(exc: BaseException, out_dir: Path) -> str:
 
 def _do_run(args) -> int:
     scenarios = [load_scenario(n) for n in scenario_names(args.scenario)]
+    check_scenario_names((sc.name, sc.source) for sc in scenarios)
     faults_per_scenario = {sc.name: _faults(args, sc) for sc in scenarios}
     ensure_bus_available(args.channel)
+    try:
+        node_cpus()  # $HIL_NODE_CPUS refused before anything runs, not when the first scenario starts
+    except CliError as exc:
+        raise InputError(str(exc)) from None
     _check_ecu(args, scenarios)
     command = canonical_command(args)
     damper = damper_for(model_for(scenarios[0], args.model, args.supply_v))
     controller = f"firmware over CAN ({args.mode})"
     with OutputDir(args.out) as out:
         run_dirs = {sc.name: out.child(sc.name) for sc in scenarios}
-        out.begin(
-            ["summary.json", "report.md", *run_dirs],
-            [f"{name}_*.png" for name in run_dirs],
-        )
+        out.begin(*run_entries(run_dirs))
         summary = report.new_summary(command, controller, DEFAULT_SUBSTEPS, damper.coil_time_constant_s)
         summary["complete"] = False
         previous_sigterm = signal.signal(signal.SIGTERM, _raise_terminated)
@@ -158,7 +160,7 @@ def _do_run(args) -> int:
         if isinstance(error, KeyboardInterrupt):
             raise error
         if isinstance(error, (RunFailed, OSError, CliError)):
-            raise RunFailed(f"{summary['reason']} (summary: {out.path / 'summary.json'})") from None
+            raise RunFailed(f"{summary['reason']} (summary: {out.path / SUMMARY_NAME})") from None
         raise error
     return EXIT_VALID if summary["validity"]["valid"] else EXIT_INVALID
 
@@ -176,9 +178,9 @@ def _finish(summary: dict, out: OutputDir) -> None:
     summary["validity"] = {"valid": not reasons, "reasons": reasons, "checked": checked}
     out_dir = out.path
     try:
-        report.write_summary(summary, out_dir / "summary.json")
+        report.write_summary(summary, out_dir / SUMMARY_NAME)
         if summary["complete"]:
-            report.write_report(summary, out_dir / "report.md")
+            report.write_report(summary, out_dir / REPORT_NAME)
     finally:
         out.finish()
     if not summary["complete"]:
@@ -195,7 +197,7 @@ def _finish(summary: dict, out: OutputDir) -> None:
 
 def written_lines(out_dir: Path, summary: dict) -> list[str]:
     """The closing lines: every file the run wrote, by where it is, and how to read its percentages."""
-    lines = [f"wrote {out_dir / 'summary.json'}, {out_dir / 'report.md'}"]
+    lines = [f"wrote {out_dir / SUMMARY_NAME}, {out_dir / REPORT_NAME}"]
     figures_written = [f for block in summary["scenarios"].values() for f in block.get("figures", [])]
     if figures_written:
         lines.append(f"wrote {len(figures_written)} figures in {out_dir}: {', '.join(figures_written)}")
