@@ -8,6 +8,8 @@ bit for bit: every comparison here is exact equality.
 from __future__ import annotations
 
 import dataclasses
+import gc
+import math
 import subprocess
 import sys
 import zipfile
@@ -283,7 +285,10 @@ def test_step_sizes_times_and_end(fmus, tmp_path, capfd):
             with pytest.raises(FMICallException, match="discard"):
                 slave.fmu.doStep(currentCommunicationPoint=bad_time, communicationStepSize=bad_step)
             assert message in capfd.readouterr().out
-        assert slave.fmu.getInteger([slave.vr["tick"]])[0] == 0  # nothing was advanced
+            assert slave.fmu.getInteger([slave.vr["tick"]])[0] == 0  # nothing was advanced
+            slave.fmu.reset()  # a refused doStep stops the instance until fmi2Reset
+            slave.init()
+            slave.set_command([0.5, 1.0, 1.5, 2.0])
         # a whole number of ticks per step: 2 ms steps equal 1 ms steps holding the same command
         for k in range(50):
             slave.fmu.doStep(currentCommunicationPoint=2 * k * PERIOD_S, communicationStepSize=2 * PERIOD_S)
@@ -307,6 +312,58 @@ def test_step_sizes_times_and_end(fmus, tmp_path, capfd):
         assert "past the scenario's end" in capfd.readouterr().out
     finally:
         slave.close()
+
+
+@pytest.mark.parametrize("bad_step", [math.nan, math.inf, -math.inf, 1e308, 0.0015], ids=str)
+def test_refused_step_stops_the_instance_until_reset(fmus, tmp_path, capfd, bad_step):
+    """FMI 2.0 section 2.1.3: after a refused doStep "the simulation cannot be continued with
+    this FMU instance" until fmi2Reset; the outputs stay those of the last step done."""
+    path, _scenario, _model = fmus["paper"]
+    slave = Slave(path, tmp_path / "unzip")
+    try:
+        slave.init()
+        slave.set_command([1.0] * 4)
+        for k in range(10):
+            slave.fmu.doStep(currentCommunicationPoint=k * PERIOD_S, communicationStepSize=PERIOD_S)
+        before = slave.real(list(FMU_NAME.values()))
+        capfd.readouterr()
+        with pytest.raises(FMICallException, match="discard"):
+            slave.fmu.doStep(currentCommunicationPoint=10 * PERIOD_S, communicationStepSize=bad_step)
+        out = capfd.readouterr().out
+        assert f"step size {bad_step!r} s is not a whole number" in out
+        assert "only after fmi2Reset" in out
+        # the next valid step is refused too, with the first refusal's reason
+        with pytest.raises(FMICallException, match="discard"):
+            slave.fmu.doStep(currentCommunicationPoint=10 * PERIOD_S, communicationStepSize=PERIOD_S)
+        out = capfd.readouterr().out
+        assert f"doStep refused: doStep: step size {bad_step!r} s" in out
+        assert slave.fmu.getInteger([slave.vr["tick"]])[0] == 10
+        assert np.array_equal(slave.real(list(FMU_NAME.values())), before)
+        # fmi2Reset: a new run from the start
+        slave.fmu.reset()
+        slave.init()
+        slave.set_command([1.0] * 4)
+        for k in range(10):
+            slave.fmu.doStep(currentCommunicationPoint=k * PERIOD_S, communicationStepSize=PERIOD_S)
+        assert slave.fmu.getInteger([slave.vr["tick"]])[0] == 10
+        assert np.array_equal(slave.real(list(FMU_NAME.values())), before)
+    finally:
+        slave.close()
+
+
+def test_instantiation_keeps_the_slave_module_alive(fmus, tmp_path):
+    """pythonfmu 0.7's fmi2Instantiate releases a borrowed reference to the slave module's
+    globals; the slave takes it back (hil/fmu/slave.py): every reference to the dict is held."""
+    path, _scenario, _model = fmus["paper"]
+    slaves = [Slave(path, tmp_path / "unzip", f"p{i}") for i in range(3)]
+    try:
+        d = sys.modules["mr_suspension_plant"].__dict__
+        gc.collect()
+        held = sys.getrefcount(d) - 2  # getrefcount's argument and the local name
+        assert held >= len(gc.get_referrers(d))
+    finally:
+        for slave in slaves:
+            slave.close()
 
 
 def test_start_time_reset_and_bad_parameter(fmus, tmp_path, capfd):

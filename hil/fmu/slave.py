@@ -30,6 +30,7 @@ double-linked list"). Its messages reach the importer only with logging on
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import math
@@ -87,6 +88,28 @@ def read_config(resources: str | Path) -> dict:
     if config.get("format") != CONFIG_FORMAT:
         raise RuntimeError(f"{path}: configuration format {config.get('format')!r}, expected {CONFIG_FORMAT}")
     return config
+
+
+def _hold_globals_for_pythonfmu() -> None:
+    """Give pythonfmu's binary the reference to this module's globals that it gives back.
+
+    pythonfmu 0.7's fmi2Instantiate (``findClass`` in its ``PySlaveInstance.cpp``) imports
+    this script, runs its text once more with the module's ``__dict__`` as globals and a
+    fresh dict as locals, and then releases the ``__dict__`` it got from
+    ``PyModule_GetDict``, a borrowed reference: one reference too few per instance. The
+    dict is then freed while the module and its functions still use it, and the host's
+    heap is corrupted when Python finalises at the process's exit ("corrupted
+    double-linked list", exit 134, after the results are written: ``fmpy simulate``).
+    That second run is the only one in which this module's locals are not its globals;
+    it takes the reference here, once per fmi2Instantiate. Should a pythonfmu release the
+    dict correctly, the extra reference only keeps a module dict alive that lives until
+    the process's exit anyway.
+    """
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
+
+
+if locals() is not globals():  # run by pythonfmu's findClass (above), not imported
+    _hold_globals_for_pythonfmu()
 
 
 class MRSuspensionPlant(Fmi2Slave):
@@ -298,12 +321,19 @@ class MRSuspensionPlant(Fmi2Slave):
         self._coil[:] = coil_voltage_v(self._row[i : i + 4], self._row[c : c + 4], plant.damper, plant.model)
 
     def _refuse(self, message: str) -> bool:
-        self.log(message, Fmi2Status.error)
+        """Refuse this doStep and every later one (FMI 2.0 section 2.1.3, see do_step)."""
+        self._fail(f"{message}; the instance steps again only after fmi2Reset")
         return False
 
     def do_step(self, current_time, step_size):
+        # A refused doStep is FMI 2.0's fmi2Error (section 2.1.3: "the simulation cannot be
+        # continued with this FMU instance ... fmi2FreeInstance or fmi2Reset must be called
+        # afterwards"; without FMU state, section 4.2.4 allows no further doStep), which
+        # pythonfmu 0.7 returns as fmi2Discard: it is recorded, and every later doStep is
+        # refused with it until fmi2Reset builds a new instance.
         if self._failure is not None:
-            return self._refuse(f"doStep refused: {self._failure}")
+            self.log(f"doStep refused: {self._failure}", Fmi2Status.error)
+            return False
         try:
             return self._step(current_time, step_size)
         except Exception as exc:  # recorded: no callback may raise (see __init__)
@@ -315,7 +345,8 @@ class MRSuspensionPlant(Fmi2Slave):
         if plant is None:
             return self._refuse("doStep before fmi2ExitInitializationMode")
         period = self._period_s
-        n = round(step_size / period)
+        # NaN, an infinity or a size whose tick count overflows: not a number of ticks
+        n = round(step_size / period) if math.isfinite(step_size / period) else 0
         if n < 1 or abs(step_size - n * period) > TIME_TOLERANCE_S:
             return self._refuse(
                 f"doStep: step size {step_size!r} s is not a whole number of the plant's "
