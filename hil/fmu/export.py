@@ -28,7 +28,7 @@ from pathlib import Path
 from hil.files import write_bytes_atomic
 from hil.fmu import slave as slave_module
 from hil.fmu.variables import FMU_FILE_NAME, variables
-from plant.scenario import BUILTIN_SCENARIOS, load_scenario
+from plant.scenario import BUILTIN_SCENARIOS, ScenarioError, load_scenario
 
 #: The script's name inside the FMU (its module name in the importing Python).
 SCRIPT_NAME = "mr_suspension_plant.py"
@@ -61,7 +61,10 @@ def scenario_text(name_or_path: str) -> str:
     """The TOML text of a built-in scenario or a scenario file (validated by ``load_scenario`` first)."""
     if name_or_path in BUILTIN_SCENARIOS:
         return resources.files("plant.scenarios").joinpath(f"{name_or_path}.toml").read_text(encoding="utf-8")
-    return Path(name_or_path).read_text(encoding="utf-8")
+    try:
+        return Path(name_or_path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:  # the file changed since load_scenario read it
+        raise ScenarioError(f"scenario {name_or_path}: cannot read ({exc})") from None
 
 
 def normalise_zip(src: Path, dst: Path) -> None:
@@ -86,6 +89,7 @@ def export_fmu(out_dir: Path, *, model: str | None = None, scenario: str = "roll
     from pythonfmu import FmuBuilder
 
     sc = load_scenario(scenario)
+    text = scenario_text(scenario)  # read before anything is written
     model_name = model if model is not None else (sc.model if isinstance(sc.model, str) else sc.model.name)
     variables(model_name, sc.name)  # checks the model's name
     config = {
@@ -104,7 +108,7 @@ def export_fmu(out_dir: Path, *, model: str | None = None, scenario: str = "roll
         script = src / SCRIPT_NAME
         shutil.copyfile(slave_module.__file__, script)
         (src / slave_module.CONFIG_FILE).write_text(json.dumps(config, indent=1, sort_keys=True) + "\n")
-        (src / slave_module.SCENARIO_FILE).write_text(scenario_text(scenario), encoding="utf-8")
+        (src / slave_module.SCENARIO_FILE).write_text(text, encoding="utf-8")
         built = Path(tmp) / "build"
         path_before = list(sys.path)
         try:
