@@ -430,6 +430,25 @@ def test_cli_bad_scenario_exits_2_with_one_line(tmp_path, capsys):
     assert not (tmp_path / "out" / FMU_FILE_NAME).exists()
 
 
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (b'name = "\xff"\n', "cannot read"),
+        (b"name = [\n", "invalid TOML"),
+        (b'name = "x"\nwheels = 5\n', "wheels: unknown field"),
+    ],
+    ids=["not-utf8", "bad-toml", "unknown-field"],
+)
+def test_cli_bad_scenario_file_exits_2_with_one_line(tmp_path, capsys, text, message):
+    toml = tmp_path / "s.toml"
+    toml.write_bytes(text)
+    out = tmp_path / "out"
+    assert main(["fmu", "--out", str(out), "--scenario", str(toml)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"hil fmu: error: scenario {toml}") and message in err
+    assert not out.exists()  # nothing written
+
+
 def test_cli_writes_fmu_and_table(tmp_path, capsys):
     table = tmp_path / "table.md"
     assert main(["fmu", "--out", str(tmp_path / "out"), "--variables-table", str(table)]) == 0

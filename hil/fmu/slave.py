@@ -15,12 +15,14 @@ previous tick, the one-tick transport delay of the HIL bus and of ``hil sim``; w
 default) it is the input set for this step. The scenario's time 0 is the experiment's start
 time (fmi2SetupExperiment); the FMU does not step past the scenario's end.
 
-A doStep that cannot be done (a step size that is not a whole number of ticks, a time that is
-not the FMU's, past the scenario's end, a non-finite input) logs the reason with status
-error and returns fmi2Discard, the FMU left as it was. A failure that makes the instance
-unusable (plant sources other than the export's, an invalid parameter at
-fmi2ExitInitializationMode, a fixed parameter set after it) is logged when it happens and
-every later doStep refuses with it the same way. pythonfmu 0.7 maps ``do_step`` returning
+A doStep that cannot be done (a step size that is not a whole number of ticks, NaN or
+infinite, a time that is not the FMU's, past the scenario's end, a non-finite input) logs
+the reason with status error and returns fmi2Discard, the plant left as it was; as after
+FMI 2.0's fmi2Error (section 2.1.3), every later doStep is refused with that reason until
+fmi2Reset. A failure that makes the instance unusable (plant sources other than the
+export's, an invalid parameter at fmi2ExitInitializationMode, a fixed parameter set after
+it) is logged when it happens and every later doStep refuses with it the same way.
+pythonfmu 0.7 maps ``do_step`` returning
 ``False`` to fmi2Discard and an exception to fmi2Fatal, and has no fmi2Error; no callback
 here raises, because an exception in a callback leaves pythonfmu 0.7 with the importing
 tool's interpreter corrupted (FMPy crashed later, a segmentation fault or "corrupted
