@@ -32,6 +32,7 @@ directory (``ZIG_GLOBAL_CACHE_DIR``, default ``~/.cache/zig``). A failing build 
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import importlib
@@ -42,6 +43,11 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+try:  # POSIX; elsewhere two processes may both build an output (each renames a whole file into place)
+    import fcntl
+except ImportError:  # pragma: no cover
+    fcntl = None
 
 REPO_DIR = Path(__file__).resolve().parents[2]
 FIRMWARE_C_DIR = REPO_DIR / "firmware_c"
@@ -224,15 +230,33 @@ def _checked_build_dir(build_dir: Path) -> Path:
     return build_dir
 
 
+@contextlib.contextmanager
+def _build_lock(out: Path):
+    """Hold an exclusive ``flock`` on ``OUT.lock``: processes (and threads) building the same
+    output take turns, so the second finds the first's output instead of compiling it again."""
+    if fcntl is None:  # pragma: no cover - the atomic rename alone still keeps the output whole
+        yield
+        return
+    fd = os.open(out.with_name(out.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o600)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
 def _build(build_dir: Path, stem: str, suffix: str, flags, sources, root: Path = FIRMWARE_C_DIR) -> Path:
     build_dir = _checked_build_dir(build_dir)
     out = build_dir / f"{stem}-{_inputs_digest(flags, sources, root)}{suffix}"
     if out.exists():
         return out
-    tmp = out.with_name(out.name + f".tmp{os.getpid()}")
-    args = [*flags, "-I", str(root), "-o", str(tmp), *(str(s) for s in sources)]
-    run_zig_cc(args, build_dir)
-    os.replace(tmp, out)
+    with _build_lock(out):
+        if out.exists():  # built by another process while this one waited
+            return out
+        tmp = out.with_name(out.name + f".tmp{os.getpid()}")
+        args = [*flags, "-I", str(root), "-o", str(tmp), *(str(s) for s in sources)]
+        run_zig_cc(args, build_dir)
+        os.replace(tmp, out)  # whole or absent: a reader never sees a half-written output
     return out
 
 
