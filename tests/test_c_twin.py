@@ -83,11 +83,6 @@ def _toolchain_or_fail() -> None:
         pytest.fail(reason, pytrace=False)
 
 
-@pytest.fixture(scope="session")
-def c_build_dir(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp("firmware_c_build")
-
-
 _LOADED: dict = {}
 
 

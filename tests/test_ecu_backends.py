@@ -55,11 +55,14 @@ OTHER_CURRENTS_A = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 
 
 @pytest.fixture(scope="module")
-def env(tmp_path_factory):
+def env(tmp_path_factory, cache_home, user_kernel_cache):
     """A virtual-bus directory of this module's, no other bus configured, and the C builds
-    in a cache directory of its own (the nodes inherit the environment)."""
-    cache = tmp_path_factory.mktemp("cache")
+    in the session's cache directory (the nodes inherit the environment; their kernels
+    still load from the user's kernel cache)."""
+    cache = cache_home
     with pytest.MonkeyPatch.context() as mp:
+        if user_kernel_cache is not None:
+            mp.setenv("HIL_KERNEL_CACHE_DIR", str(user_kernel_cache))
         mp.setenv("HIL_UDSBUS_DIR", str(tmp_path_factory.mktemp("bus")))
         for var in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_CONFIG"):
             mp.delenv(var, raising=False)
@@ -237,6 +240,7 @@ def _frames(log: Path, can_id: int) -> list:
     return [f for f in read_candump_log(log) if f.arbitration_id == can_id]
 
 
+@pytest.mark.xdist_group("realtime")  # the wall clock: never two realtime runs at once
 def test_realtime_ecu_answers_each_sensor_frame_once_and_none_before_the_first(short_toml, tmp_path):
     """The realtime node sends a command for each sensor frame its task processed and none
     from its timer runs: none before the plant's first frame, none after its last."""

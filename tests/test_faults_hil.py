@@ -241,6 +241,7 @@ def test_unsupported_or_bad_fault_specs_are_one_line_errors(bus_dir, tmp_path, s
         assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
 
 
+@pytest.mark.xdist_group("realtime")  # the wall clock: never two realtime runs at once
 def test_realtime_ecu_restarted_too_late_does_not_hang_the_run(bus_dir, tmp_path, scenario):
     """The replacement ECU comes up after the plant finished: it never sees FINISHED."""
     t0 = time.monotonic()

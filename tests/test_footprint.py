@@ -154,19 +154,6 @@ HAND_STREAM = (
 )
 HAND_BEST_CYCLES = 23  # sum of the best-case column above, by hand
 HAND_WORST_CYCLES = 40  # sum of the worst-case column above, by hand
-M4_TEST_BUILD = "m4_footprint_build"
-
-
-def _m4_tools_or_fail() -> None:
-    reason = fp.m4_tools_missing()
-    if reason is not None:
-        pytest.fail(reason, pytrace=False)
-
-
-@pytest.fixture(scope="module")
-def m4_report(tmp_path_factory):
-    _m4_tools_or_fail()
-    return fp.m4_footprint(tmp_path_factory.mktemp(M4_TEST_BUILD))
 
 
 def test_cycle_model_on_a_hand_made_instruction_list():
@@ -207,6 +194,7 @@ def test_thumb_classes(code, expected):
     assert fp.classify_thumb(bytes.fromhex(code)) == expected
 
 
+@pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker
 def test_m4_sections_are_pils(m4_report):
     from hil.port import pil
 
@@ -215,14 +203,11 @@ def test_m4_sections_are_pils(m4_report):
     assert set(m4_report["sections"]) == {".text", ".rodata", ".data", ".bss"}
 
 
-def test_m4_instructions_are_pils_count(m4_report):
+@pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker
+def test_m4_instructions_are_pils_count(m4_report, pil_counted_run):
     """The cycle hook does not change what pil.PilTwin counts (a plain counted run)."""
-    from hil.port import pil, vectors
-
-    target = pil.PilTwin(m4_report["elf"], count_instructions=True)
-    state = target.ecu_init()
-    for row in vectors.read_csv(fp.GOLDEN_TICKS_CSV):
-        target.ecu_step(state, vectors.parse_frames(row["rx"]))
+    target, _ticks = pil_counted_run
+    assert target.elf_path == m4_report["elf"]
     assert m4_report["step_instructions"] == target.step_instructions
     assert m4_report["ticks"] == len(target.step_instructions) == 5001
     ins, best, worst = m4_report["instructions"], m4_report["cycles_best"], m4_report["cycles_worst"]
@@ -231,6 +216,7 @@ def test_m4_instructions_are_pils_count(m4_report):
     assert m4_report["worst_tick_events"]["coprocessor"] == 0  # integer firmware
 
 
+@pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker
 def test_m4_classes_agree_with_llvm_objdump(m4_report):
     """Every instruction of .text classed as llvm-objdump's mnemonic says (when installed)."""
     import re
@@ -309,6 +295,7 @@ def test_m4_load_at_the_stated_clock():
     assert fp.cpu_load_percent(16_800) == pytest.approx(10.0)  # 16 800 of 168 000 cycles
 
 
+@pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker
 def test_command_m4_prints_the_report(m4_report, monkeypatch, capsys, tmp_path):
     monkeypatch.setattr(fp, "m4_footprint", lambda build_dir=None: m4_report)
     assert main(["footprint", "--target", "cortex-m4", "--build-dir", str(tmp_path)]) == 0

@@ -16,10 +16,9 @@ from pathlib import Path
 import pytest
 
 from firmware_py.ecu import EcuState, EcuTrace
-from hil.port import build_c, pil, vectors
+from hil.port import build_c, pil
 from hil.port.footprint import constant_tables, struct_layout
 
-GOLDEN_TICKS = Path(__file__).parent / "files" / "vectors" / "roll" / vectors.TICKS_FILE
 # Measured with zig 0.17 -Os (instructions per pil_step, harness included, trace NULL):
 # worst 4648, median 3632 over the golden roll run. The bounds catch a regression, not noise.
 WORST_INSTRUCTIONS_MAX = 6000
@@ -37,24 +36,12 @@ def _fail_without_tools() -> None:
 
 
 @pytest.fixture(scope="module")
-def elf(tmp_path_factory) -> Path:
+def elf(c_build_dir) -> Path:
     _fail_without_tools()
     try:
-        return pil.build_pil_elf(tmp_path_factory.mktemp("pil_build"))
+        return pil.build_pil_elf(c_build_dir)
     except build_c.BuildError as exc:
         pytest.fail(str(exc), pytrace=False)
-
-
-@pytest.fixture(scope="module")
-def counted_run(elf):
-    """The golden ticks on the target with the instruction counter on."""
-    target = pil.PilTwin(elf, count_instructions=True)
-    state = target.ecu_init()
-    rows = vectors.read_csv(GOLDEN_TICKS)
-    for row in rows:
-        tx = target.ecu_step(state, vectors.parse_frames(row["rx"]))
-        assert vectors.format_frames(tx) == row["tx"], row["tick"]
-    return target, len(rows)
 
 
 def test_the_elf_is_a_hard_float_cortex_m4_thumb_image(elf):
@@ -85,8 +72,9 @@ def test_the_emulated_state_has_the_footprint_layout(elf):
     assert symbols["pil_trace"][1] == struct_layout(EcuTrace).size == 132
 
 
-def test_instructions_per_ecu_step(counted_run, record_property):
-    target, ticks = counted_run
+@pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker
+def test_instructions_per_ecu_step(pil_counted_run, record_property):
+    target, ticks = pil_counted_run
     counts = target.step_instructions
     assert len(counts) == ticks == 5001
     worst, median = max(counts), statistics.median(counts)
@@ -98,8 +86,9 @@ def test_instructions_per_ecu_step(counted_run, record_property):
     assert min(counts) > 0
 
 
-def test_stack_depth(counted_run, record_property):
-    target, _ = counted_run
+@pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker
+def test_stack_depth(pil_counted_run, record_property):
+    target, _ = pil_counted_run
     depth = target.stack_high_water()
     record_property("stack_bytes", depth)
     print(f"\nstack high-water mark (reset, ecu_init, 5001 ticks): {depth} B")
