@@ -12,6 +12,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from conftest import kill_hubs
 
 from hil.cli.main import main
 from hil.nodes.plant_node import read_trace, trace_header
@@ -58,8 +59,23 @@ def test_lockstep_hil_truth_trace_equals_the_sil_run(bus_dir, tmp_path):
     assert "heave [m]" in trace_header() and "damper_force_FL [N]" in trace_header()
 
 
-def test_two_lockstep_runs_write_byte_identical_logs(bus_dir, tmp_path, short_scenario):
-    a = run_hil(short_scenario, tmp_path / "a")
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory) -> dict:
+    """The paths of one lockstep run of SHORT (on a bus of its own), for the tests that read it."""
+    root = tmp_path_factory.mktemp("short_run")
+    (root / "short.toml").write_text(SHORT)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HIL_UDSBUS_DIR", str(root / "bus"))
+        for var in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_CONFIG"):
+            mp.delenv(var, raising=False)
+        try:
+            return run_hil(load_scenario(root / "short.toml"), root / "a")
+        finally:
+            kill_hubs(root / "bus")
+
+
+def test_two_lockstep_runs_write_byte_identical_logs(bus_dir, tmp_path, short_scenario, short_run):
+    a = short_run
     b = run_hil(short_scenario, tmp_path / "b")
     log_a, log_b = a["log"].read_bytes(), b["log"].read_bytes()
     assert log_a == log_b
@@ -71,8 +87,8 @@ def test_two_lockstep_runs_write_byte_identical_logs(bus_dir, tmp_path, short_sc
     assert lines[0].startswith("(1199145600.000000) vcan0 ")  # the lockstep epoch, 2008-01-01 UTC
 
 
-def test_log_reads_with_python_can_and_decodes_with_cantools(bus_dir, tmp_path, short_scenario):
-    log = run_hil(short_scenario, tmp_path / "r")["log"]
+def test_log_reads_with_python_can_and_decodes_with_cantools(short_run, tmp_path):
+    log = short_run["log"]
     msgs = list(can.LogReader(str(log)))
     assert len(msgs) == len(log.read_text().splitlines())
     sensors = [m for m in msgs if m.arbitration_id == 0x100]
@@ -154,6 +170,7 @@ def test_ctrl_c_stops_the_run_and_every_child(bus_dir, tmp_path):
     assert len(list(can.LogReader(str(out / "roll" / "can.log")))) > 0
 
 
+@pytest.mark.xdist_group("realtime")  # the wall clock: never two realtime runs at once
 def test_realtime_mode_runs_on_the_clock_and_counts_what_it_sees(bus_dir, tmp_path, short_scenario):
     paths = run_hil(short_scenario, tmp_path / "rt", mode="realtime")
     stats = json.loads(paths["stats"].read_text())
