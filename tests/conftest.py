@@ -5,7 +5,8 @@ The suite runs on pytest-xdist workers (``-n`` in pyproject's ``addopts``). What
 once is shared by every worker through a directory of the session's (:func:`session_dir`):
 the builds of ``hil.twin.build`` are named by a hash of their inputs, written whole (a
 temporary file renamed into place) and built under a lock, so two workers asking for the
-same library at once get one build. Tests that measure the wall clock (realtime runs count
+same library at once get one build. Tests that share a module-scoped fixture run on one
+worker (:func:`pytest_collection_modifyitems`). Tests that measure the wall clock (realtime runs count
 missed deadlines) are marked ``xdist_group("realtime")``: they run one after the other on
 one worker, never two at once.
 """
@@ -33,6 +34,25 @@ def kill_hubs(bus_dir: Path) -> None:
             os.kill(int(pid), signal.SIGTERM)
         except ProcessLookupError:
             pass
+
+
+_SHARED_SCOPES = frozenset({"module", "class", "package"})
+#: Module-scoped fixtures cheap to make again on each worker: test_c_twin's implementations
+#: load from the session's builds and are memoized per process.
+_CHEAP_MODULE_FIXTURES = frozenset({"impl", "c_host", "twin"})
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests that share a module-scoped fixture (a HIL run, a built model) go to one xdist
+    worker (``xdist_group`` named by their module), so the fixture is made once, not once per
+    worker; tests with a group of their own keep it; the rest are spread one by one."""
+    for item in items:
+        if any(item.iter_markers("xdist_group")):
+            continue
+        info = getattr(item, "_fixtureinfo", None)
+        defs = info.name2fixturedefs.items() if info is not None else ()
+        if any(d and d[-1].scope in _SHARED_SCOPES and n not in _CHEAP_MODULE_FIXTURES for n, d in defs):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
 
 
 def session_dir(tmp_path_factory, name: str) -> Path:
