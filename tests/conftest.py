@@ -1,7 +1,8 @@
 """Shared fixtures: a private virtual-bus directory per test, its hub stopped afterwards, and
 what the whole session shares (the C twin's builds, the user's kernel cache).
 
-The suite runs on pytest-xdist workers (``-n`` in pyproject's ``addopts``). What is built
+The suite runs on pytest-xdist workers with ``-n auto`` (``--dist loadgroup`` is in
+pyproject's ``addopts``), or in one process without ``-n``. What is built
 once is shared by every worker through a directory of the session's (:func:`session_dir`):
 the builds of ``hil.twin.build`` are named by a hash of their inputs, written whole (a
 temporary file renamed into place) and built under a lock, so two workers asking for the
@@ -63,6 +64,18 @@ def session_dir(tmp_path_factory, name: str) -> Path:
     path = root / name
     path.mkdir(exist_ok=True)
     return path
+
+
+@pytest.fixture(autouse=True)
+def _default_sigint():
+    """Each test starts with Python's own SIGINT handler, whatever an earlier test in this
+    process left: a process started by the test (``hil run``, ``can.logger``) then stops on
+    the SIGINT the test sends it, as it would from a shell."""
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    except ValueError:  # not the main thread: nothing to restore from here
+        pass
+    yield
 
 
 @pytest.fixture(scope="session", autouse=True)
