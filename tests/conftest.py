@@ -1,8 +1,8 @@
 """Shared fixtures: a private virtual-bus directory per test, its hub stopped afterwards, and
 what the whole session shares (the C twin's builds, the user's kernel cache).
 
-The suite runs on pytest-xdist workers with ``-n auto`` (``--dist loadgroup`` is in
-pyproject's ``addopts``), or in one process without ``-n``. What is built
+The suite runs on pytest-xdist workers (``-n auto --dist loadgroup`` in pyproject's
+``addopts``; ``-n 0`` runs it in one process). What is built
 once is shared by every worker through a directory of the session's (:func:`session_dir`):
 the builds of ``hil.twin.build`` are named by a hash of their inputs, written whole (a
 temporary file renamed into place) and built under a lock, so two workers asking for the
@@ -75,6 +75,7 @@ def _default_sigint():
         signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:  # not the main thread: nothing to restore from here
         pass
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a blocked signal is inherited too
     yield
 
 
