@@ -210,27 +210,90 @@ def test_fmpy_simulate_with_parameters_equals_run_mil(fmus):
     assert not np.array_equal(ref.col("heave"), default.col("heave"))  # the parameters did something
 
 
-def test_fmpy_command_line_simulate(fmus, tmp_path):
-    """``fmpy simulate`` as docs/fmu.md runs it (through hil.fmu.run_fmpy): exit 0, the MIL numbers."""
+#: Fresh ``fmpy simulate`` processes per test: the exit-time heap damage of an unpatched
+#: pythonfmu 0.7 library (hil/fmu/export.py) aborted 3 to 10 of 10 such runs of this FMU.
+PLAIN_FMPY_RUNS = 4
+
+
+def fmpy_script() -> str:
+    """The ``fmpy`` console script of this Python's environment: the command an FMI user types."""
+    script = Path(sys.executable).with_name("fmpy")
+    if not script.exists():
+        pytest.skip("no fmpy console script beside this Python")
+    return str(script)
+
+
+def test_plain_fmpy_simulate_ends_cleanly_every_time(fmus, tmp_path):
+    """``fmpy simulate FMU``, the plain command line, in fresh processes: exit 0 each time, MIL's numbers."""
     path, scenario, model = fmus["paper"]
-    csv = tmp_path / "out.csv"
     inputs = [w for c in CORNERS for w in (f"coil_current_cmd_{c}", "2")]
-    done = subprocess.run(
-        [sys.executable, "-m", "hil.fmu.run_fmpy", "simulate", str(path), "--stop-time", "1.2"]
-        + ["--output-interval", "0.001", "--start-values", *inputs]
-        + ["--output-variables", "heave", "roll_rate", "--output-file", str(csv)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    got = np.genfromtxt(csv, delimiter=",", names=True)
     short = dataclasses.replace(scenario, duration_s=N_TICKS * PERIOD_S)
     damper_map = make_plant(scenario, True, model=model).damper.characteristic_curves()
     ref = run_mil(short, FixedCurrentController(damper_map, 2.0), command_delay_ticks=0, model=model)
-    # the CSV's numbers read back exactly
-    assert np.array_equal(got["heave"], ref.col("heave"))
-    assert np.array_equal(got["roll_rate"], ref.col("roll_rate"))
+    for run in range(PLAIN_FMPY_RUNS):
+        csv = tmp_path / f"out{run}.csv"
+        done = subprocess.run(
+            [fmpy_script(), "simulate", str(path), "--stop-time", "1.2"]
+            + ["--output-interval", "0.001", "--start-values", *inputs]
+            + ["--output-variables", "heave", "roll_rate", "--output-file", str(csv)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert done.returncode == 0, (run, done.returncode, done.stderr[-2000:])
+        got = np.genfromtxt(csv, delimiter=",", names=True)
+        # the CSV's numbers read back exactly
+        assert np.array_equal(got["heave"], ref.col("heave"))
+        assert np.array_equal(got["roll_rate"], ref.col("roll_rate"))
+
+
+def pythonfmu_linux_library() -> bytes:
+    """pythonfmu's own Linux library, as its builder copies it into an FMU."""
+    import pythonfmu
+
+    return (
+        Path(pythonfmu.__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so"
+    ).read_bytes()
+
+
+def test_the_fmus_linux_library_is_pythonfmus_with_its_exit_hook_returning(fmus):
+    from hil.fmu.export import UNLOAD_HOOK_PATCH, unload_hook_offset
+
+    original = pythonfmu_linux_library()
+    at = unload_hook_offset(original)
+    path = fmus["paper"][0]
+    with zipfile.ZipFile(path) as z:
+        shipped = z.read(f"binaries/linux64/{MODEL_IDENTIFIER}.so")
+        # the Windows library runs its hook in DllMain, before the static destructors: unchanged
+        assert z.read(f"binaries/win64/{MODEL_IDENTIFIER}.dll") == _pythonfmu_windows_library()
+    assert len(shipped) == len(original)
+    differ = [i for i, (a, b) in enumerate(zip(shipped, original, strict=True)) if a != b]
+    # endbr64 kept, its tail jump (e9 rel32) replaced by ret and a 4-byte nop: nothing else
+    assert differ and min(differ) >= at + 4 and max(differ) < at + 9
+    assert shipped[at + 4 : at + 9] == UNLOAD_HOOK_PATCH
+    assert shipped[at + 4] == 0xC3
+
+
+def _pythonfmu_windows_library() -> bytes:
+    import pythonfmu
+
+    return (Path(pythonfmu.__file__).parent / "resources/binaries/win64/pythonfmu-export.dll").read_bytes()
+
+
+def test_patch_unload_hook_is_idempotent_and_refuses_another_binary():
+    from hil.fmu.export import FmuExportError, patch_unload_hook, unload_hook_offset
+
+    original = pythonfmu_linux_library()
+    patched = patch_unload_hook(original)
+    assert patched != original
+    assert patch_unload_hook(patched) == patched
+    at = unload_hook_offset(original)
+    other = bytearray(original)
+    other[at + 4] = 0x90  # a hook that is not pythonfmu 0.7's code
+    with pytest.raises(FmuExportError, match="not the code of pythonfmu 0.7"):
+        patch_unload_hook(bytes(other))
+    with pytest.raises(FmuExportError, match="not an ELF file"):
+        patch_unload_hook(b"MZ" + bytes(100))
 
 
 def test_model_description_validates(fmus):

@@ -12,10 +12,23 @@ leaves the date out and derives the GUID from the content), and its zip entries 
 file times and the file system's order. :func:`normalise_zip` rewrites the archive with
 the entries sorted, every time 1980-01-01 00:00, the same permissions, deflated: two
 exports of one scenario and model from the same sources are byte-identical.
+
+pythonfmu 0.7's Linux binary releases its interpreter state (a static
+``std::shared_ptr<PyState>``) twice at a process's exit: ``exit()`` runs the static's C++
+destructor, which frees the state, and then the loader's ``_dl_fini`` runs the library's
+``__attribute__((destructor))`` hook ``onLibraryUnload``, which assigns ``nullptr`` to the
+destroyed pointer and so releases the freed block once more, an atomic decrement in freed
+heap memory (PythonFMU issue 228). glibc finds the damage later, if at all ("corrupted
+double-linked list", exit status 134, after FMPy wrote its results). The static's
+destructor alone releases the state, as a ``dlclose`` would, so :func:`patch_unload_hook`
+makes the hook return at once (``ret`` in place of its tail jump) in the FMU's
+``binaries/linux64`` library; on Windows the hook runs in ``DllMain`` before the static
+destructors and is left as it is (``docs/fmu.md``, "Errors").
 """
 
 from __future__ import annotations
 
+import io
 import json
 import shutil
 import sys
@@ -25,6 +38,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from hil.errors import CliError
 from hil.files import write_bytes_atomic
 from hil.fmu import slave as slave_module
 from hil.fmu.variables import FMU_FILE_NAME, variables
@@ -35,6 +49,63 @@ SCRIPT_NAME = "mr_suspension_plant.py"
 #: Zip entry time of every file of the FMU (the zip format's earliest).
 ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
 _FILE_MODE = 0o644
+#: pythonfmu's exit hook in its Linux library (``(anonymous namespace)::onLibraryUnload()``),
+#: its code as pythonfmu 0.7 builds it (``endbr64; jmp finalizePythonInterpreter@plt``) and
+#: the same five bytes from the jump on once patched (``ret; nopl 0(%rax)``).
+UNLOAD_HOOK_SYMBOL = "_ZN12_GLOBAL__N_115onLibraryUnloadEv"
+UNLOAD_HOOK_CODE = bytes.fromhex("f30f1efae9")
+UNLOAD_HOOK_PATCH = bytes.fromhex("c30f1f4000")
+_ENDBR64 = bytes.fromhex("f30f1efa")
+#: The FMU's entries that hold pythonfmu's Linux library.
+LINUX_BINARY_DIR = "binaries/linux64/"
+
+
+class FmuExportError(CliError):
+    """The FMU cannot be exported as it must be (pythonfmu's binary is not the one expected)."""
+
+    exit_status = 1
+
+
+def unload_hook_offset(binary: bytes) -> int:
+    """The file offset of :data:`UNLOAD_HOOK_SYMBOL` in the ELF library ``binary``."""
+    from elftools.common.exceptions import ELFError
+    from elftools.elf.elffile import ELFFile
+
+    try:
+        elf = ELFFile(io.BytesIO(binary))
+        symtab = elf.get_section_by_name(".symtab")
+        symbols = symtab.get_symbol_by_name(UNLOAD_HOOK_SYMBOL) if symtab is not None else None
+    except ELFError as exc:
+        raise FmuExportError(
+            f"pythonfmu's Linux library is not an ELF file pyelftools reads ({exc})"
+        ) from None
+    if elf["e_machine"] != "EM_X86_64" or not symbols:
+        raise FmuExportError(
+            f"pythonfmu's Linux library has no x86-64 {UNLOAD_HOOK_SYMBOL} (another pythonfmu than 0.7?): "
+            "its exit hook cannot be checked (docs/fmu.md, 'Errors')"
+        )
+    symbol = symbols[0]
+    section = elf.get_section(symbol["st_shndx"])
+    return symbol["st_value"] - section["sh_addr"] + section["sh_offset"]
+
+
+def patch_unload_hook(binary: bytes) -> bytes:
+    """``binary`` (pythonfmu 0.7's Linux library) with its exit hook returning at once (module docstring).
+
+    A library already patched comes back unchanged; one whose hook is not the code of
+    pythonfmu 0.7 raises :class:`FmuExportError`, so no FMU ships with the hook unchecked.
+    """
+    at = unload_hook_offset(binary)
+    code = binary[at : at + len(UNLOAD_HOOK_CODE)]
+    tail = at + len(_ENDBR64)
+    if binary[at:tail] == _ENDBR64 and binary[tail : tail + len(UNLOAD_HOOK_PATCH)] == UNLOAD_HOOK_PATCH:
+        return binary
+    if code != UNLOAD_HOOK_CODE:
+        raise FmuExportError(
+            f"pythonfmu's exit hook {UNLOAD_HOOK_SYMBOL} is not the code of pythonfmu 0.7 "
+            f"({code.hex()}, expected {UNLOAD_HOOK_CODE.hex()}): not patched (docs/fmu.md, 'Errors')"
+        )
+    return binary[:tail] + UNLOAD_HOOK_PATCH + binary[tail + len(UNLOAD_HOOK_PATCH) :]
 
 
 @dataclass(frozen=True)
@@ -68,7 +139,8 @@ def scenario_text(name_or_path: str) -> str:
 
 
 def normalise_zip(src: Path, dst: Path) -> None:
-    """Rewrite the archive ``src`` as ``dst``: entries sorted (modelDescription.xml first), fixed times."""
+    """Rewrite the archive ``src`` as ``dst``: entries sorted (modelDescription.xml first), fixed times,
+    pythonfmu's Linux library with its exit hook patched (:func:`patch_unload_hook`)."""
     with zipfile.ZipFile(src) as zin:
         names = sorted(zin.namelist(), key=lambda n: (n != "modelDescription.xml", n))
         with zipfile.ZipFile(dst, "w") as zout:
@@ -77,7 +149,10 @@ def normalise_zip(src: Path, dst: Path) -> None:
                 info.compress_type = zipfile.ZIP_DEFLATED
                 info.create_system = 3  # unix, so the permissions below are read as such
                 info.external_attr = _FILE_MODE << 16
-                zout.writestr(info, zin.read(name), compresslevel=9)
+                data = zin.read(name)
+                if name.startswith(LINUX_BINARY_DIR) and name.endswith(".so"):
+                    data = patch_unload_hook(data)
+                zout.writestr(info, data, compresslevel=9)
 
 
 def export_fmu(out_dir: Path, *, model: str | None = None, scenario: str = "roll") -> Exported:
