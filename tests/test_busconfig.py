@@ -187,6 +187,11 @@ def test_python_can_virtual_is_refused_whatever_names_it(clean_config, monkeypat
         busconfig.bus_config(context)
 
 
+def test_without_a_node_context_virtual_is_the_callers_choice(clean_config):
+    """The faultbus wrapper opened in one process (no node context) may wrap python-can's virtual."""
+    assert busconfig.bus_config(None, interface="virtual", channel="x")["interface"] == "virtual"
+
+
 def test_an_unknown_interface_in_the_environment_is_an_input_error(clean_config, monkeypatch):
     monkeypatch.setenv("CAN_INTERFACE_PLANT", "nosuch")
     with pytest.raises(busconfig.BusConfigError, match='PLANT bus: Unknown interface type "nosuch"'):

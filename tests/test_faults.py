@@ -600,30 +600,36 @@ def test_two_identical_runs_give_identical_frames_and_logs(make_pair):
     assert {json.loads(line)["fault"] for line in log.splitlines()} == {*range(len(MIXED)), None}
 
 
-def test_fault_env_starts_a_node_behind_the_wrapper(tmp_path, monkeypatch, channel):
+def test_fault_env_starts_a_node_behind_the_wrapper(tmp_path, monkeypatch, bus_dir):
+    """A node's bus behind the wrapper, as ``hil run`` starts it: over a bus that crosses
+    processes (udsbus; a node's bus may not be python-can's in-process ``virtual``)."""
+    channel = "vcan0"
     for name in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_CONFIG"):
         for suffix in ("", "_ECU"):
             monkeypatch.delenv(name + suffix, raising=False)
     monkeypatch.setenv("CAN_CONFIG_ECU", json.dumps({"receive_own_messages": False}))
     faults = parse_faults(["drop:PLANT_SENSORS@0-", "kill:ECU@5", "drop:ECU_DAMPER_CMD@3-5"])
     assert faults_for_node("ECU", faults) == [(1, faults[1]), (2, faults[2])]
-    env = fault_env("ECU", faults, "virtual", channel, "faults.jsonl", tmp_path)
+    env = fault_env("ECU", faults, "udsbus", channel, "faults.jsonl", tmp_path)
     assert env["CAN_INTERFACE_ECU"] == "faultbus" and env["CAN_CHANNEL_ECU"] == channel
     options = json.loads(env["CAN_CONFIG_ECU"])
-    assert options["inner_interface"] == "virtual" and options["inner_context"] == "ECU"
+    assert options["inner_interface"] == "udsbus" and options["inner_context"] == "ECU"
     assert options["receive_own_messages"] is False
     # the kill goes to the node it kills: its wrapper kills the process at the tick
     assert read_faults_file(options["faults_file"]) == [(1, faults[1]), (2, faults[2])]
     for name, value in env.items():
         monkeypatch.setenv(name, value)
-    plant = can.Bus(interface="virtual", channel=channel, ignore_config=True)
+    plant = can.Bus(interface="udsbus", channel=channel, fd=True, ignore_config=True)
     ecu = busconfig.open_bus("ECU", fd=True)  # what the ECU node does
     try:
         assert isinstance(ecu, FaultBus)
         sender = Sender()
         for t in range(8):
             ecu.send(sender.command(t))
-        assert [tick_of(m) for m in drain(plant)] == [0, 1, 2, 5, 6, 7]
+        received = []
+        while (msg := plant.recv(timeout=2.0)) is not None:  # until the hub has delivered them all
+            received.append(msg)
+        assert [tick_of(m) for m in received] == [0, 1, 2, 5, 6, 7]
     finally:
         ecu.shutdown()
         plant.shutdown()

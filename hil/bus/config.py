@@ -77,14 +77,20 @@ def interface_configured(context: str, config_file=None) -> bool:
 
 
 def bus_config(
-    context: str,
+    context: str | None,
     *,
     interface: str | None = None,
     channel: Any = None,
     config_file=None,
     **kw: Any,
 ) -> dict[str, Any]:
-    """The configuration ``open_bus`` would pass to ``can.Bus`` (``None`` values ignored)."""
+    """The configuration ``open_bus`` would pass to ``can.Bus`` (``None`` values ignored).
+
+    A node's bus (``context`` one of the nodes' or ``hil run``'s, not ``None``) may not be an
+    in-process interface (:data:`IN_PROCESS_INTERFACES`): the nodes are processes of their
+    own. Without a context (the ``faultbus`` wrapper opened in one process, as python-can's
+    own interfaces are) any interface is the caller's choice.
+    """
     import can.util
 
     explicit = {key: value for key, value in kw.items() if value is not None}
@@ -101,7 +107,7 @@ def bus_config(
     except ValueError as exc:  # CAN_CONFIG_<CTX> or CAN_CONFIG that is not JSON
         raise BusConfigError(f"the {context} bus: a configuration that is not valid: {exc}") from None
     interface = config.get("interface")
-    if interface in IN_PROCESS_INTERFACES:
+    if context is not None and interface in IN_PROCESS_INTERFACES:
         raise BusConfigError(
             f"the {context} bus is python-can's '{interface}' interface, which connects the buses of "
             "one process only: the plant, the ECU and the run's logger are separate processes and "
