@@ -23,16 +23,8 @@ from hil.faults.spec import parse_faults
 from hil.logs.candump import CandumpWriter, read_candump_log
 from hil.logs.inspect import inspect_frames
 
-SCENARIO = """name = "short"
-duration_s = 1.0
-speed_kmh = 20.0
-
-[[bump]]
-track = "left"
-front_axle_arrival_s = 0.2
-length_m = 0.40
-height_m = 0.075
-"""
+#: A 1 s bump (the fault runs of tests/test_faults_hil.py and tests/test_fault_verdict.py).
+SCENARIO = (Path(__file__).parent / "files" / "scenarios" / "short_1s.toml").read_text(encoding="utf-8")
 #: The filed run's fault: one PLANT_STATUS frame dropped near the end.
 FILED_FAULT = "drop:PLANT_STATUS@990-991"
 RUN_TIMEOUT_S = 300

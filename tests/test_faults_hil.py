@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import can
 import numpy as np
@@ -28,16 +29,8 @@ from plant.vehicle import COLUMN_INDEX
 N_DEGRADED = cal.CAL_SENSOR_DEGRADED_TICKS
 M_FAILSAFE = cal.CAL_SENSOR_FAILSAFE_TICKS
 K_RECOVER = cal.CAL_SENSOR_RECOVER_FRAMES
-SCENARIO = """name = "short"
-duration_s = 1.0
-speed_kmh = 20.0
-
-[[bump]]
-track = "left"
-front_axle_arrival_s = 0.2
-length_m = 0.40
-height_m = 0.075
-"""
+#: A 1 s bump (the fault runs of tests/test_faults_hil.py and tests/test_fault_verdict.py).
+SCENARIO = (Path(__file__).parent / "files" / "scenarios" / "short_1s.toml").read_text(encoding="utf-8")
 
 
 @pytest.fixture()

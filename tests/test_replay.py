@@ -45,32 +45,29 @@ REALTIME_T0_US = 1_700_000_000_000_000
 REALTIME_STEP_US = 333  # off the 1 ms lockstep grid
 
 
-@pytest.fixture(scope="module")
-def lockstep_log(tmp_path_factory) -> Path:
+def short_lockstep_run(tmp_path_factory, name: str, **run_options) -> Path:
     """The candump log of one short lockstep HIL run (plant and ECU processes, private bus)."""
-    root = tmp_path_factory.mktemp("replay_run")
+    root = tmp_path_factory.mktemp(name)
     scenario = root / "short.toml"
     scenario.write_text(SHORT)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("HIL_UDSBUS_DIR", str(root / "bus"))
         for var in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_CONFIG"):
             mp.delenv(var, raising=False)
-        paths = run_hil(load_scenario(scenario), root / "run")
+        paths = run_hil(load_scenario(scenario), root / "run", **run_options)
     return paths["log"]
+
+
+@pytest.fixture(scope="module")
+def lockstep_log(tmp_path_factory) -> Path:
+    """The log of a short lockstep HIL run of the paper model."""
+    return short_lockstep_run(tmp_path_factory, "replay_run")
 
 
 @pytest.fixture(scope="module")
 def vehicle_log(tmp_path_factory) -> Path:
     """The log of a short lockstep HIL run of the ``vehicle`` model (its ECU on calibration ``vehicle``)."""
-    root = tmp_path_factory.mktemp("replay_vehicle")
-    scenario = root / "short.toml"
-    scenario.write_text(SHORT)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("HIL_UDSBUS_DIR", str(root / "bus"))
-        for var in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_CONFIG"):
-            mp.delenv(var, raising=False)
-        paths = run_hil(load_scenario(scenario), root / "run", model="vehicle")
-    return paths["log"]
+    return short_lockstep_run(tmp_path_factory, "replay_vehicle", model="vehicle")
 
 
 FAULTS = (
