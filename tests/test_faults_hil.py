@@ -125,6 +125,14 @@ def test_delayed_commands_arrive_late_and_in_order(bus_dir, tmp_path, scenario):
     stats = json.loads(paths["stats"].read_text())
     assert stats["complete"] and stats["driver"]["fail_safe_entries"] == 0
     assert stats["commands_rejected"]["counter"] == 0  # in order: no wrong sequence
+    from hil.logs.candump import read_candump_log
+
+    frames = read_candump_log(paths["log"])  # strict: refuses a timestamp earlier than the last
+    start = frames[0].timestamp_ns
+    # tick 410 of the window: the ECU's status, then the command released two ticks late, in
+    # the command's own group (released with the status frame, it completed the plant's tick
+    # on its own and the plant ran a tick ahead of the ECU for the rest of the run)
+    assert [f.arbitration_id for f in frames if f.timestamp_ns - start == 410_500_000] == [0x200, 0x101]
 
 
 def test_delayed_sensor_frames_leave_a_log_in_time_order(bus_dir, tmp_path, scenario):
@@ -137,7 +145,9 @@ def test_delayed_sensor_frames_leave_a_log_in_time_order(bus_dir, tmp_path, scen
     stamps = [f.timestamp_ns for f in frames]
     assert stamps == sorted(stamps)
     tick_110 = [f for f in frames if f.timestamp_ns - frames[0].timestamp_ns == 110_000_000]
-    assert [f.arbitration_id for f in tick_110] == [0x100, 0x201, 0x100, 0x100]  # as the plant sent them
+    # as the plant sent them: its status, then the two released sensor frames with tick 110's
+    # in one group (a release with the status frame reached the ECU outside the group)
+    assert [f.arbitration_id for f in tick_110] == [0x201, 0x100, 0x100, 0x100]
 
 
 def test_babbling_node_is_survived(bus_dir, tmp_path, scenario):

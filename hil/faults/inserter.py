@@ -107,6 +107,10 @@ class FaultLog:
             self._file = None
 
 
+#: The messages that carry a lockstep tick: the plant's sensors and the ECU's answer.
+LOCKSTEP_MESSAGE_IDS = frozenset({0x100, 0x101})
+
+
 @dataclass(frozen=True)
 class SendCall:
     """What every stage knows about the send call being processed."""
@@ -173,9 +177,13 @@ class _Delay(_Stage):
     """Hold each frame of the window and release it ``ticks`` ticks later, in order.
 
     A held frame goes out on the first send call at or after its due tick, before the
-    frames of that call, stamped with the timestamp of that call. The first frame of
-    the message after the window first releases every frame still held, so frames are
-    never reordered or lost while the node runs.
+    frames of that call, stamped with the timestamp of that call; a frame of a lockstep
+    message (``PLANT_SENSORS``, ``ECU_DAMPER_CMD``) only on a call of that message, so that
+    it travels in that tick's group (:mod:`hil.bus.lockstep`): released with the node's
+    status frame of the same tick, it reached the receiver bare, completed the tick on its
+    own, and the message's group then completed the next tick too, one tick ahead for the
+    rest of the run. The first frame of the message after the window first releases every
+    frame still held, so frames are never reordered or lost while the node runs.
     """
 
     def __init__(self, index: int, fault: Fault, log: FaultLog) -> None:
@@ -192,7 +200,12 @@ class _Delay(_Stage):
         return out
 
     def process(self, items, call):
-        out = self._release(call, call.tick) if call.tick is not None else []
+        releases = call.tick is not None and (
+            self.info is None
+            or self.info.frame_id not in LOCKSTEP_MESSAGE_IDS
+            or any(self.matches(msg) for msg in items)
+        )
+        out = self._release(call, call.tick) if releases else []
         return out + super().process(items, call)
 
     def apply(self, msg, call, active):
@@ -342,10 +355,6 @@ STAGES = {
     RANGE: _Range,
     BABBLE: _Babble,
 }
-
-
-#: The messages that carry a lockstep tick: the plant's sensors and the ECU's answer.
-LOCKSTEP_MESSAGE_IDS = frozenset({0x100, 0x101})
 
 
 class FaultInserter:
