@@ -10,7 +10,6 @@ import numpy as np
 from hil.bus.load import frame_time_s
 
 LINE_FIELDS = 3
-FD_SEPARATOR = "##"
 KNOWN_IDS = {0x100: "PLANT_SENSORS", 0x101: "ECU_DAMPER_CMD", 0x200: "ECU_STATUS", 0x201: "PLANT_STATUS"}
 
 
@@ -67,9 +66,3 @@ def hil_timing(plant_stats_path: Path) -> dict | None:
         "late_command_ticks": np.asarray(timing["late_command_ticks"], dtype=np.int64),
         "missed_deadline_ticks": np.asarray(timing["missed_deadline_ticks"], dtype=np.int64),
     }
-
-
-def latency_us(stats: dict) -> np.ndarray:
-    """Histogram counts and edges of the command latency (for the figure)."""
-    lat = stats["plant"]["command_latency_s"]
-    return np.array(lat["histogram_us"]), np.array(lat["histogram_edges_us"])

@@ -88,13 +88,7 @@ def build_parser(
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for name in () if not commands else SUBCOMMANDS if only is None else (only,):
-        module_name = PARSERS.get(name, f"hil.cli.{name}")
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name == module_name:
-                continue
-            raise
+        module = importlib.import_module(PARSERS.get(name, f"hil.cli.{name}"))
         try:
             module.add_subparser(_Listing(subparsers) if listing else subparsers)
         except _Listed:

@@ -54,7 +54,6 @@ class SweepDir(OutputDir):
         self.sweep_name = sweep_name
         self.restart = restart
         self.reuse = reuse
-        self.resumed = False
 
     def _clear_previous(self) -> None:
         entries = self._entries()
@@ -80,12 +79,10 @@ class SweepDir(OutputDir):
             )
         same = manifest.get("definition_sha256") == self.definition_sha256
         if same and not self.restart:
-            self.resumed = True
             return
         if not same and self.reuse and not self.restart:
             # the finished runs stay (a run id is its parameters: a row of this sweep with the
             # id of one of them has its result); the table and figures of the other sweep go
-            self.resumed = True
             entries = [e for e in entries if e != RUNS_NAME]
         elif not same and not self.restart:
             raise OutputDirError(

@@ -241,12 +241,11 @@ class PlantNode:
             if msg is None:
                 os.sched_yield()  # stay runnable: no sleep, no wake-up latency
                 continue
-            if msg is not None:
-                self._handle(msg)
-                if self.answer_group.completes_tick(msg):  # the command, or a marked group
-                    self.latency_s.append(time.perf_counter() - sent_at)
-                    self.latency_ticks.append(k)
-                    return
+            self._handle(msg)
+            if self.answer_group.completes_tick(msg):  # the command, or a marked group
+                self.latency_s.append(time.perf_counter() - sent_at)
+                self.latency_ticks.append(k)
+                return
             if self.stop_requested:
                 raise Stop()
 
