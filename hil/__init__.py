@@ -4,12 +4,17 @@ From the top (each layer may import the layers below it, never above; siblings j
 ``|`` not each other; the contract is ``[tool.importlinter]`` in ``pyproject.toml``):
 
 * :mod:`hil.cli`: the ``hil`` command, one module per subcommand;
-* :mod:`hil.analysis` | :mod:`hil.port`: metrics, reports, figures | tools for the C port;
+* :mod:`hil.sweep`: sweeps of many MIL runs on a process pool or Dask, their table and figures;
+* :mod:`hil.analysis` | :mod:`hil.port` | :mod:`hil.fmu`: metrics, reports, figures | tools
+  for the C port | the plant as an FMI 2.0 co-simulation FMU;
 * :mod:`hil.nodes` | :mod:`hil.sim`: the bus processes and a HIL run | the in-process loops;
-* :mod:`hil.faults` | :mod:`hil.control` | :mod:`hil.logs`: fault insertion | float
-  reference controllers | CAN log files;
+* :mod:`hil.faults` | :mod:`hil.control` | :mod:`hil.logs` | :mod:`hil.twin`: fault
+  insertion | float reference controllers | CAN log files | the firmware's twins (C
+  builds, PIL, calibrations);
 * :mod:`hil.bus`: the virtual bus, bus configuration, lockstep markers, frame timing;
-* :mod:`hil.errors`: the exceptions every layer may raise.
+* :mod:`hil.errors` | :mod:`hil.files` | :mod:`hil.progress` | :mod:`hil.data`: the
+  exceptions every layer may raise | atomic writes | the progress bar | the shipped
+  database and C sources.
 
 ``firmware_py`` and ``plant`` sit below all of them and import nothing from here.
 """

@@ -9,6 +9,7 @@ emulates a Python firmware build with another one (``built_with``);
 (``--ecu python|c|pil``). The port tools (:mod:`hil.port.build_c`, :mod:`hil.port.pil`,
 :mod:`hil.port.calibration`) re-export these names.
 
-May import: ``firmware_py``, :mod:`hil.bus`, :mod:`hil.errors`, :mod:`hil.files`. Not
+May import: ``firmware_py``, ``plant.models`` (the damper a calibration belongs to),
+:mod:`hil.bus`, :mod:`hil.errors`, :mod:`hil.files`, :mod:`hil.data`. Not
 :mod:`hil.faults`, :mod:`hil.control`, :mod:`hil.logs` (its siblings) or anything above.
 """
