@@ -29,8 +29,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from firmware_py.ecu import ecu_init, ecu_step  # noqa: E402
-from hil.port import build_c, vectors  # noqa: E402
 from hil.port import footprint as fp  # noqa: E402
+from hil.port import vectors  # noqa: E402
+from hil.twin import build as build_c
 
 REPEATS = 5
 NS_PER_S = 1e9

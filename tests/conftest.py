@@ -147,7 +147,9 @@ def _m4_tools_or_fail() -> None:
 def pil_counted_run(c_build_dir):
     """``(target, ticks)``: the golden ticks (``tests/files/vectors/roll``) on the emulated
     Cortex-M4 with ``pil.PilTwin``'s instruction counter on, every tick's frames checked."""
-    from hil.port import build_c, footprint, pil, vectors
+    from hil.port import footprint, vectors
+    from hil.twin import build as build_c
+    from hil.twin import pil
 
     _m4_tools_or_fail()
     try:

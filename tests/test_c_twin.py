@@ -4,7 +4,7 @@ One test body per property, parametrised over the implementations: ``py`` (the r
 itself), ``c-host`` (the twin as a host shared library, ctypes), ``c-host-ubsan`` (the
 same built with ``-fsanitize=undefined -fno-sanitize-recover=all``: undefined behaviour
 aborts the run with the C file and line) and ``c-m4`` (the Cortex-M4 build in the unicorn
-emulator, ``hil/port/pil.py``). Every implementation replays the committed golden vector
+emulator, ``hil/twin/pil.py``). Every implementation replays the committed golden vector
 sets (``roll``: 5001 ticks, 46 edge cases; ``faults``: 894 ticks, 86 edge cases) and
 seeded random and hypothesis-generated frame streams (valid, corrupted CRC, wrong
 counters, wrong lengths, stale ticks, out-of-range values, garbage identifiers), compared
@@ -32,9 +32,10 @@ from firmware_py import fixed_point as fp
 from firmware_py import messages as msgs
 from firmware_py.ecu import EcuTrace, ecu_init, ecu_step
 from firmware_py.skyhook import skyhook_force_i32
-from hil.port import build_c, vectors
+from hil.port import vectors
 from hil.port.calibration_c import FIRMWARE_C_DIR, HEADER_NAME, SOURCE_NAME, calibration_c_sources
 from hil.port.footprint import struct_layout
+from hil.twin import build as build_c
 from plant.mr_damper import MRDamper
 
 GOLDEN_ROOT = Path(__file__).parent / "files" / "vectors"
@@ -94,7 +95,7 @@ def load(name: str, build_dir: Path):
         _toolchain_or_fail()
         try:
             if name == "c-m4":
-                from hil.port import pil
+                from hil.twin import pil
 
                 reason = pil.missing_reason()
                 if reason is not None:

@@ -196,7 +196,7 @@ def test_thumb_classes(code, expected):
 
 @pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker
 def test_m4_sections_are_pils(m4_report):
-    from hil.port import pil
+    from hil.twin import pil
 
     assert m4_report["sections"] == pil.elf_sections(m4_report["elf"])
     assert m4_report["parts"] == pil.elf_breakdown(m4_report["elf"])
@@ -310,7 +310,7 @@ def test_command_m4_prints_the_report(m4_report, monkeypatch, capsys, tmp_path):
 
 
 def test_command_m4_without_zig_is_one_line(monkeypatch, capsys, tmp_path):
-    from hil.port import build_c
+    from hil.twin import build as build_c
 
     monkeypatch.setattr(
         build_c, "zig_missing_reason", lambda: "the C toolchain is not installed: pip install ziglang"

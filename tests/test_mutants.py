@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from hil.port import build_c, mutants
+from hil.port import mutants
+from hil.twin import build as build_c
 
 
 def test_every_snippet_occurs_once():

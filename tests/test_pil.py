@@ -1,4 +1,4 @@
-"""Processor-in-the-loop: the Cortex-M4 ELF of ``firmware_c/`` in unicorn (``hil/port/pil.py``).
+"""Processor-in-the-loop: the Cortex-M4 ELF of ``firmware_c/`` in unicorn (``hil/twin/pil.py``).
 
 Bit-exactness on the golden vectors and on random streams is ``tests/test_c_twin.py``'s
 ``c-m4`` implementation; this module checks the target itself: the ELF is a hard-float
@@ -16,8 +16,9 @@ from pathlib import Path
 import pytest
 
 from firmware_py.ecu import EcuState, EcuTrace
-from hil.port import build_c, pil
 from hil.port.footprint import constant_tables, struct_layout
+from hil.twin import build as build_c
+from hil.twin import pil
 
 # Measured with zig 0.17 -Os (instructions per pil_step, harness included, trace NULL):
 # worst 4648, median 3632 over the golden roll run. The bounds catch a regression, not noise.

@@ -22,8 +22,8 @@ from firmware_py.messages import (
 from hil.cli.main import main
 from hil.logs.candump import format_line, read_candump_log
 from hil.nodes.run import run_hil
-from hil.port import build_c
 from hil.port import replay as rp
+from hil.twin import build as build_c
 from plant.scenario import load_scenario
 
 FILES = Path(__file__).parent / "files"
@@ -261,7 +261,7 @@ def test_a_log_that_does_not_start_at_the_reset_is_not_reproducible(lockstep_log
 @pytest.mark.parametrize("ecu", ["c", "pil"])
 def test_replay_with_the_c_twin_matches(faulted_log, tmp_path, capsys, ecu):
     """The C twin on the host and on the emulated Cortex-M4, on the log with faults and a restart."""
-    from hil.port import pil
+    from hil.twin import pil
 
     reason = build_c.zig_missing_reason() or (pil.missing_reason() if ecu == "pil" else None)
     if reason is not None:
@@ -571,7 +571,7 @@ def test_ecu_status_frames_are_compared_too(lockstep_log, tmp_path):
 @pytest.mark.parametrize("ecu", ["python", "c", "pil"])
 def test_a_vehicle_run_is_replayed_with_the_calibration_its_ecu_ran(vehicle_log, tmp_path, capsys, ecu):
     """``hil run --model vehicle`` runs the ECU on calibration ``vehicle``: so does its replay."""
-    from hil.port import pil
+    from hil.twin import pil
 
     if ecu != "python":
         reason = build_c.zig_missing_reason() or (pil.missing_reason() if ecu == "pil" else None)

@@ -20,9 +20,9 @@ def _do_footprint(args: argparse.Namespace) -> int:
 
 
 def _do_m4(args: argparse.Namespace) -> int:
-    from hil.port.build_c import BuildError
     from hil.port.footprint import format_m4_report, m4_footprint
-    from hil.port.pil import PilError
+    from hil.twin.build import BuildError
+    from hil.twin.pil import PilError
 
     try:
         report = m4_footprint(args.build_dir)

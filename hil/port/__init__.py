@@ -5,10 +5,10 @@ model and :mod:`hil.port.calibration_c` the C twin's ``firmware_c/calibration.h/
 from the same tables; :mod:`hil.port.vectors` writes the golden vectors a C port replays;
 :mod:`hil.port.footprint` sizes the firmware's state and tables and counts its operations;
 :mod:`hil.port.map_resolution` measures eq 35's overshoot per map resolution;
-:mod:`hil.port.build_c` builds ``firmware_c/`` with zig (host, UBSan, Cortex-M4) and binds
-it with ctypes; :mod:`hil.port.pil` runs the Cortex-M4 image in unicorn (both re-export
-:mod:`hil.twin`, where the ECU node finds them); :mod:`hil.port.mutants` is the mutation
-suite of the twin.
+:mod:`hil.port.mutants` is the mutation suite of the twin. The C twin's build
+(:mod:`hil.twin.build`: zig for the host, UBSan and Cortex-M4, ctypes bindings) and its
+emulator (:mod:`hil.twin.pil`: the Cortex-M4 image in unicorn) live in :mod:`hil.twin`,
+below the ECU node that runs them.
 
 May import: :mod:`hil.sim`, :mod:`hil.control`, :mod:`hil.twin`, :mod:`hil.bus` and below. Not
 :mod:`hil.analysis` (its sibling), :mod:`hil.nodes` or :mod:`hil.cli`.

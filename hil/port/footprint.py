@@ -35,7 +35,7 @@ Multiplies and divides per ``ecu_step``
 Cortex-M4 target (``hil footprint --target cortex-m4``)
     The counts above are a third of the step: the CRC table look-ups and the byte-wise
     pack/unpack are not multiplies. :func:`m4_footprint` builds the real image of
-    ``firmware_c/`` (``hil.port.pil``: zig ``-Os``, ``thumb-freestanding-eabihf``), reads
+    ``firmware_c/`` (``hil.twin.pil``: zig ``-Os``, ``thumb-freestanding-eabihf``), reads
     ``.text``/``.rodata``/``.data``/``.bss`` from the ELF (pyelftools; the firmware's own
     share against the PIL harness and compiler-rt), replays the committed golden ticks in
     unicorn and counts, per ``ecu_step``, the instructions and the events of
@@ -509,13 +509,14 @@ def default_build_dir() -> Path:
 
 def m4_tools_missing() -> str | None:
     """None when zig, unicorn and pyelftools are there, else why not (one line)."""
-    from hil.port import build_c, pil
+    from hil.twin import build as build_c
+    from hil.twin import pil
 
     return build_c.zig_missing_reason() or pil.missing_reason()
 
 
 def _cycle_twin_class():
-    from hil.port.pil import PilTwin
+    from hil.twin.pil import PilTwin
 
     class CyclePilTwin(PilTwin):
         """A :class:`PilTwin` whose instruction hook also counts the cycle model's events."""
@@ -537,10 +538,12 @@ def _cycle_twin_class():
 def m4_footprint(build_dir: Path | None = None, ticks_csv: Path = GOLDEN_TICKS_CSV) -> dict:
     """Sections, instructions and estimated cycles per ``ecu_step`` of the Cortex-M4 image.
 
-    Raises ``hil.port.build_c.BuildError`` or ``hil.port.pil.PilError`` (one line) when
+    Raises ``hil.twin.build.BuildError`` or ``hil.twin.pil.PilError`` (one line) when
     a tool is missing or the build or the emulation fails.
     """
-    from hil.port import build_c, pil, vectors
+    from hil.port import vectors
+    from hil.twin import build as build_c
+    from hil.twin import pil
 
     reason = m4_tools_missing()
     if reason is not None:
@@ -587,7 +590,7 @@ def cpu_load_percent(cycles_per_tick: float, clock_hz: int = M4_CLOCK_HZ) -> flo
 
 def format_m4_report(m4: dict) -> str:
     """Plain-text report of :func:`m4_footprint` (deterministic for one ELF)."""
-    from hil.port.pil import SECTIONS
+    from hil.twin.pil import SECTIONS
 
     parts = m4["parts"]
     lines = [

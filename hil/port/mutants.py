@@ -2,7 +2,7 @@
 
 Every :class:`Mutant` replaces one snippet of one ``firmware_c/`` file (it must occur
 exactly once). :func:`run_mutant` copies ``firmware_c/`` into a temporary directory,
-applies the mutant, builds the host library there with ``hil.port.build_c``'s compiler
+applies the mutant, builds the host library there with ``hil.twin.build``'s compiler
 driver and flags (never in the source tree), and replays the committed vector sets
 (``roll``, ``faults``) with the comparison of the back-to-back tests
 (``hil.port.vectors.compare_ticks`` and ``compare_edge_cases``), and the ``init`` set: the
@@ -23,7 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from firmware_py import current_generator as cg
-from hil.port import build_c, vectors
+from hil.port import vectors
+from hil.twin import build as build_c
 
 KILLED_BY_BUILD = "build"
 SURVIVED = "survived"

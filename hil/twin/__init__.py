@@ -6,8 +6,8 @@ calibration directory) and binds the host library with ctypes (``CTwin``);
 :mod:`hil.twin.calibration` names the committed calibrations (``paper``, ``vehicle``) and
 emulates a Python firmware build with another one (``built_with``);
 :mod:`hil.twin.backends` puts them behind the one interface the ECU node steps
-(``--ecu python|c|pil``). The port tools (:mod:`hil.port.build_c`, :mod:`hil.port.pil`,
-:mod:`hil.port.calibration`) re-export these names.
+(``--ecu python|c|pil``). The port tools import the builds and the emulator from here
+(:mod:`hil.port.calibration` re-exports the calibration registry beside its generators).
 
 May import: ``firmware_py``, ``plant.models`` (the damper a calibration belongs to),
 :mod:`hil.bus`, :mod:`hil.errors`, :mod:`hil.files`, :mod:`hil.data`. Not
