@@ -16,7 +16,8 @@ from hil.control.reference import SkyhookReference
 from hil.port.calibration import CALIBRATION_PATHS, calibration_source, map_command
 from hil.port.calibration_c import CALIBRATION_C_DIRS, HEADER_NAME, SOURCE_NAME, calibration_c_sources
 from hil.sim.mil import run_mil
-from hil.sim.sil import FirmwareController, SilError, calibration_for
+from hil.sim.sil import FirmwareController
+from hil.twin.calibration import CalibrationError, calibration_for_model
 from plant.models import PAPER, VEHICLE, damper_for
 from plant.scenario import load_scenario
 
@@ -60,11 +61,11 @@ def test_hil_calibrate_model_vehicle_writes_the_committed_text(tmp_path, vehicle
 
 
 def test_each_model_names_its_calibration():
-    assert calibration_for(PAPER) == "paper"
-    assert calibration_for(VEHICLE) == "vehicle"
+    assert calibration_for_model(PAPER) == "paper"
+    assert calibration_for_model(VEHICLE) == "vehicle"
     custom = VEHICLE.replace(damper=dataclasses.replace(VEHICLE.damper, coil_turns=200))
-    with pytest.raises(SilError, match="no committed firmware calibration"):
-        calibration_for(custom)
+    with pytest.raises(CalibrationError, match="no committed firmware calibration"):
+        calibration_for_model(custom)
 
 
 def test_the_sil_firmware_tracks_the_reference_only_on_its_own_damper_map():

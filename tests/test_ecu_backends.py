@@ -32,7 +32,7 @@ from hil.port import vectors
 from hil.port.calibration import write_calibration
 from hil.port.calibration_c import write_calibration_c
 from hil.twin import backends, build
-from hil.twin.calibration import load_calibration, tables_digest
+from hil.twin.calibration import calibration_for_model, load_calibration, tables_digest
 from plant.can_io import PLANT_STATUS_PERIOD_TICKS
 from plant.mr_damper import MRDamper
 from plant.scenario import load_scenario
@@ -197,9 +197,9 @@ def test_two_calibrations_never_share_a_library(other_calibration, cache_dir):
 
 
 def test_the_vehicle_model_runs_the_vehicle_calibration():
-    assert launch.calibration_for_model("vehicle") == "vehicle"
-    assert launch.calibration_for_model("paper") == "paper"
-    assert launch.calibration_for_model(load_scenario("roll").model) == "paper"
+    assert calibration_for_model("vehicle") == "vehicle"
+    assert calibration_for_model("paper") == "paper"
+    assert calibration_for_model(load_scenario("roll").model) == "paper"
     assert launch.ecu_firmware_args("c", "vehicle") == ["--ecu", "c", "--calibration", "vehicle"]
     vehicle = load_calibration("vehicle")
     assert vehicle.digest != load_calibration("paper").digest

@@ -36,14 +36,14 @@ from hil.faults.spec import FaultSpecError, check_faults_in_run, faults_from_tom
 from hil.logs.candump import LogFormatError, parse_candump_line, read_candump_log
 from hil.logs.formats import write_formats
 from hil.logs.inspect import inspect_frames
-from hil.nodes.launch import calibration_for_model, node_cpus, prepare_ecu
+from hil.nodes.launch import node_cpus, prepare_ecu
 from hil.nodes.plant_node import read_trace
 from hil.nodes.run import ensure_bus_available, run_hil
 from hil.progress import Progress
 from hil.sim.mil import RunResult, run_mil
-from hil.sim.sil import FirmwareController, calibration_for
+from hil.sim.sil import FirmwareController
 from hil.twin.backends import FirmwareError
-from hil.twin.calibration import CalibrationError
+from hil.twin.calibration import CalibrationError, calibration_for_model
 from plant.models import damper_for
 from plant.scenario import load_scenario
 from plant.vehicle import CONTROL_PERIOD_S, DEFAULT_SUBSTEPS
@@ -376,7 +376,7 @@ def _run_scenario(args, sc, faults, out_dir, command, summary, bar) -> None:
     )
     if faults:
         clean = run_mil(
-            sc, FirmwareController(calibration=calibration_for(model)), damper=damper, model=model
+            sc, FirmwareController(calibration=calibration_for_model(model)), damper=damper, model=model
         )
         block["faults"] = fault_table(
             faults, paths, semi.trace, semi.trace.shape[0] - 1, block["semi_active"], run_metrics(clean)

@@ -71,11 +71,11 @@ def canonical_command(args) -> str:
 
 def _firmware_calibration(model) -> str:
     """The committed firmware calibration of ``model``'s damper (refused for a custom damper)."""
-    from hil.sim.sil import SilError, calibration_for  # imported when used
+    from hil.twin.calibration import CalibrationError, calibration_for_model  # imported when used
 
     try:
-        return calibration_for(model)
-    except SilError as exc:
+        return calibration_for_model(model)
+    except CalibrationError as exc:
         raise CliError(f"--controller firmware: {exc}") from exc
 
 

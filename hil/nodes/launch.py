@@ -25,19 +25,6 @@ class HilRunError(RunFailed):
     """A node failed, was killed or did not start."""
 
 
-def calibration_for_model(model) -> str:
-    """The committed ECU calibration of plant model ``model``'s damper
-    (:func:`hil.twin.calibration.calibration_for_model`: ``paper`` for the paper's car,
-    ``vehicle`` for the ``vehicle`` model); :class:`HilRunError` for a damper without one."""
-    from hil.twin.calibration import CalibrationError
-    from hil.twin.calibration import calibration_for_model as committed
-
-    try:
-        return committed(model)
-    except CalibrationError as exc:
-        raise HilRunError(str(exc)) from None
-
-
 def ecu_firmware_args(ecu: str, calibration: str) -> list[str]:
     """The ``hil-ecu`` arguments that choose its firmware and calibration."""
     return ["--ecu", ecu, "--calibration", calibration]

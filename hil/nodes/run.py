@@ -42,7 +42,6 @@ from hil.nodes.launch import (
     NODE_CPUS_ENV,
     PLANT_NODE_MODULE,
     HilRunError,
-    calibration_for_model,
     ecu_firmware_args,
     exit_description,
     node_command,
@@ -53,6 +52,7 @@ from hil.nodes.launch import (
 )
 from hil.nodes.outage import EcuOutage, sensor_tick
 from hil.nodes.run_bus import RunBus
+from hil.twin.calibration import calibration_for_model
 from plant.scenario import Scenario
 from plant.vehicle import CONTROL_PERIOD_S
 
@@ -83,7 +83,7 @@ def run_hil(
 
     ``ecu`` is the firmware the ECU node steps (``python``, ``c``, ``pil``: ``hil-ecu
     --ecu``), on the calibration of the plant model's damper
-    (:func:`hil.nodes.launch.calibration_for_model`: ``--calibration vehicle`` for the
+    (:func:`hil.twin.calibration.calibration_for_model`: ``--calibration vehicle`` for the
     ``vehicle`` model).
 
     ``shared_channel`` puts the run on that udsbus channel instead of a private bus

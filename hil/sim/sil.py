@@ -17,7 +17,8 @@ The run therefore has the same timing as the reference controller under
 The firmware runs on the calibration it is given (``calibration``: ``paper``, ``vehicle`` or
 a generated module's path, :func:`hil.twin.calibration.load_calibration`): every call into it
 is made inside :func:`hil.twin.calibration.built_with`, as if it had been built with those
-tables. :func:`calibration_for` names the committed calibration of a plant model's damper.
+tables. :func:`hil.twin.calibration.calibration_for_model` names the committed calibration of
+a plant model's damper.
 """
 
 from __future__ import annotations
@@ -36,9 +37,7 @@ from firmware_py.messages import (
 from hil.control.reference import SkyhookReference
 from hil.twin.calibration import (
     Calibration,
-    CalibrationError,
     built_with,
-    calibration_for_model,
     load_calibration,
 )
 from plant.can_io import VELOCITY_LSB_MPS, SensorTx, quantise_velocity
@@ -50,16 +49,6 @@ MN_PER_N = 1000.0
 
 class SilError(RuntimeError):
     """The firmware did not answer a tick with exactly one ECU_DAMPER_CMD frame."""
-
-
-def calibration_for(model) -> str:
-    """The name of the committed calibration of ``model``'s damper
-    (:func:`hil.twin.calibration.calibration_for_model`); :class:`SilError` for a damper without one
-    (a custom design: ``hil calibrate --out`` writes one, and a ``PATH.py`` can be given instead)."""
-    try:
-        return calibration_for_model(model)
-    except CalibrationError as exc:
-        raise SilError(str(exc)) from None
 
 
 class FirmwareController:

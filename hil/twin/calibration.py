@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
+from hil.errors import InputError
 from hil.twin.build import FIRMWARE_C_DIR
 
 # Largest map: 64 curves keep the current generator's stack scratch at 256 B, CAL_FORCE_MN
@@ -48,7 +49,7 @@ CALIBRATIONS = {
 DEFAULT_CALIBRATION = "paper"
 
 
-class CalibrationError(ValueError):
+class CalibrationError(InputError):
     """The damper map or a constant cannot be represented in the firmware's integer types,
     or a calibration cannot be found or loaded."""
 
