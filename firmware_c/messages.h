@@ -51,6 +51,13 @@ extern "C" {
 #define BRAKE_PEDAL_FRAME_ID 0x182u
 #define BRAKE_PEDAL_LENGTH 8u
 #define BRAKE_PEDAL_CYCLE_TIME_MS 20u
+/* diagnostics and calibration: event-driven; ISO-TP (UDS) or XCP packets, up to 64 bytes */
+#define DIAG_REQ_FUNC_FRAME_ID 0x7DFu  /* UDS functional requests (single frames only) */
+#define DIAG_REQ_PHYS_FRAME_ID 0x7E0u  /* UDS physical requests, tester to this ECU */
+#define DIAG_RESP_PHYS_FRAME_ID 0x7E8u /* UDS responses of this ECU */
+#define XCP_CMD_FRAME_ID 0x7F0u        /* XCP master to slave: commands (CTO) */
+#define XCP_RES_FRAME_ID 0x7F1u        /* XCP slave to master: responses, events, DAQ */
+#define DIAG_FRAME_LENGTH_MAX 64u
 
 #define BIT_IN_BYTE_MASK 0x07u
 #define BITS_PER_BYTE 8u

@@ -65,6 +65,14 @@ STEERING_WHEEL_CYCLE_TIME_MS = 10
 BRAKE_PEDAL_FRAME_ID = 0x182
 BRAKE_PEDAL_LENGTH = 8
 BRAKE_PEDAL_CYCLE_TIME_MS = 20
+# diagnostics and calibration: event-driven, no cycle time; the payload is ISO-TP (UDS) or XCP
+# packets, up to a CAN FD frame's 64 bytes (docs/diagnostics.md)
+DIAG_REQ_FUNC_FRAME_ID = 0x7DF  # UDS functional requests (single frames only), tester to all
+DIAG_REQ_PHYS_FRAME_ID = 0x7E0  # UDS physical requests, tester to this ECU
+DIAG_RESP_PHYS_FRAME_ID = 0x7E8  # UDS responses of this ECU
+XCP_CMD_FRAME_ID = 0x7F0  # XCP master to slave: commands (CTO)
+XCP_RES_FRAME_ID = 0x7F1  # XCP slave to master: responses, errors, events, DAQ (CTO and DTO)
+DIAG_FRAME_LENGTH_MAX = 64
 
 BITS_PER_BYTE_SHIFT = 3
 BIT_IN_BYTE_MASK = 0x07
