@@ -42,6 +42,7 @@ fw_status_t ecu_reset(ecu_state_t *state)
     state->valid_frames = 0u;
     state->status_countdown = 0u;
     state->faults = 0u;
+    state->faults_tick = 0u;
     state->plant_fail_safe = 0u;
     state->crc_err_count = 0u;
     state->counter_err_count = 0u;
@@ -125,12 +126,12 @@ static uint8_t ecu_check_e2e(ecu_state_t *state, const E2E_P02ConfigType *config
     status = check->status;
     if (status == E2E_P02STATUS_WRONGCRC) {
         state->crc_err_count = inc_sat_uint16(state->crc_err_count);
-        state->faults = (uint8_t)(state->faults | ECU_FAULT_E2E_CRC);
+        state->faults_tick = (uint8_t)(state->faults_tick | ECU_FAULT_E2E_CRC);
         return ECU_RX_CRC;
     }
     if (status == E2E_P02STATUS_REPEATED || status == E2E_P02STATUS_WRONGSEQUENCE) {
         state->counter_err_count = inc_sat_uint16(state->counter_err_count);
-        state->faults = (uint8_t)(state->faults | ECU_FAULT_E2E_COUNTER);
+        state->faults_tick = (uint8_t)(state->faults_tick | ECU_FAULT_E2E_COUNTER);
         return ECU_RX_COUNTER;
     }
     if (e2e_p02_map_status_to_sm(rc, status, ECU_E2E_PROFILE_BEHAVIOR) != E2E_P_OK) {
@@ -186,7 +187,7 @@ static uint8_t ecu_receive_sensors(ecu_state_t *state, const uint8_t *data, ecu_
     }
     if (reference_known == 0u || advance == 0u || advance > state->cal->sensor_tick_max_advance) {
         state->stale_count = inc_sat_uint16(state->stale_count);
-        state->faults = (uint8_t)(state->faults | ECU_FAULT_SENSOR_STALE);
+        state->faults_tick = (uint8_t)(state->faults_tick | ECU_FAULT_SENSOR_STALE);
         return ECU_RX_STALE;
     }
     if (production) {
@@ -200,7 +201,7 @@ static uint8_t ecu_receive_sensors(ecu_state_t *state, const uint8_t *data, ecu_
         if (ecu_velocity_out_of_range(msg.body_vel[corner], limit) ||
             ecu_velocity_out_of_range(msg.wheel_vel[corner], limit)) {
             state->range_err_count = inc_sat_uint16(state->range_err_count);
-            state->faults = (uint8_t)(state->faults | ECU_FAULT_SIGNAL_RANGE);
+            state->faults_tick = (uint8_t)(state->faults_tick | ECU_FAULT_SIGNAL_RANGE);
             return ECU_RX_RANGE;
         }
     }
@@ -256,7 +257,7 @@ static void ecu_update_state_machine(ecu_state_t *state, bool valid)
         }
     }
     if (state->state != ECU_STATE_INIT && state->missing_ticks >= cal->sensor_degraded_ticks) {
-        state->faults = (uint8_t)(state->faults | ECU_FAULT_SENSOR_TIMEOUT);
+        state->faults_tick = (uint8_t)(state->faults_tick | ECU_FAULT_SENSOR_TIMEOUT);
     }
 }
 
@@ -295,7 +296,7 @@ static void ecu_control(ecu_state_t *state, ecu_trace_t *trace)
             force = body_control_force_i32(&state->body_control, (uint8_t)corner, force, damper_vel);
             current = current_gen_i32(&state->current_gen, force, damper_vel, &status);
             if ((status & CURRENT_GEN_BRANCH_MASK) == CURRENT_GEN_ABOVE_MAX) {
-                state->faults = (uint8_t)(state->faults | ECU_FAULT_CMD_CLIP);
+                state->faults_tick = (uint8_t)(state->faults_tick | ECU_FAULT_CMD_CLIP);
             }
         } else {
             damper_vel = 0;
@@ -305,7 +306,7 @@ static void ecu_control(ecu_state_t *state, ecu_trace_t *trace)
         }
         clipped = (uint16_t)clamp(current, current_min, current_max);
         if (clipped != current) {
-            state->faults = (uint8_t)(state->faults | ECU_FAULT_CMD_CLIP);
+            state->faults_tick = (uint8_t)(state->faults_tick | ECU_FAULT_CMD_CLIP);
         }
         state->desired_force_mn[corner] = force;
         state->current_ma[corner] = clipped;
@@ -422,6 +423,7 @@ fw_status_t ecu_step(ecu_state_t *state, const can_frame_t *rx_frames, size_t n_
         sensors_id = PLANT_SENSORS_FRAME_ID;
         sensors_length = PLANT_SENSORS_LENGTH;
     }
+    state->faults_tick = 0u;
     for (i = 0u; i < n_rx; i++) {
         const can_frame_t *frame = &rx_frames[i];
         if (frame->can_id == sensors_id) {
@@ -455,7 +457,7 @@ fw_status_t ecu_step(ecu_state_t *state, const can_frame_t *rx_frames, size_t n_
     valid = result == ECU_RX_VALID;
     ecu_receive_plant_status(state, plant_status);
     if (state->plant_fail_safe != 0u) {
-        state->faults = (uint8_t)(state->faults | ECU_FAULT_PLANT_FAIL_SAFE);
+        state->faults_tick = (uint8_t)(state->faults_tick | ECU_FAULT_PLANT_FAIL_SAFE);
     }
     ecu_update_state_machine(state, valid);
     if (trace != NULL) {
@@ -465,6 +467,7 @@ fw_status_t ecu_step(ecu_state_t *state, const can_frame_t *rx_frames, size_t n_
         trace->est_mode = est_control_mode(&state->est);
     }
     ecu_control(state, trace);
+    state->faults = (uint8_t)(state->faults | state->faults_tick);
 
     ecu_damper_cmd_init(&cmd);
     cmd.tick = state->sensor_tick;

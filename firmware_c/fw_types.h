@@ -358,6 +358,7 @@ typedef struct {
     uint16_t valid_frames;                  /**< consecutive ticks with one */
     uint8_t status_countdown;               /**< ticks until the next ECU_STATUS */
     uint8_t faults;                         /**< ECU_FAULT_* collected since the last ECU_STATUS */
+    uint8_t faults_tick;                    /**< ECU_FAULT_* raised by this tick's monitors */
     uint8_t plant_fail_safe;                /**< DriverFailSafe of the last valid PLANT_STATUS */
     uint8_t rx_tick_known;                  /**< 1 once rx_tick holds a received tick */
     uint16_t crc_err_count;

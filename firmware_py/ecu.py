@@ -80,7 +80,8 @@ and ``length_err_count`` (``ECU_STATUS_StaleCount``, ``RangeErrCount``,
 saturated to 255). All counters are now visible in ``ECU_STATUS``; the full 16-bit
 values are also in the state (the node's ``--stats`` file and the golden vectors). Fault
 bits are collected over the ticks between two status frames and cleared when one is
-sent.
+sent; each tick's own are in ``faults_tick`` (cleared at the tick's start), which the
+diagnostic task's monitors read (``firmware_py/diag.py``).
 Every current is clamped to ``CAL_CURRENT_MIN_MA..CAL_CURRENT_MAX_MA`` before packing;
 a demand above the 3 A curve or a clamp sets ``FltCmdClip``.
 
@@ -275,6 +276,7 @@ class EcuState:
         "valid_frames": "uint16_t",  # consecutive ticks with one
         "status_countdown": "uint8_t",  # ticks until the next ECU_STATUS
         "faults": "uint8_t",  # ECU_FAULT_* collected since the last ECU_STATUS
+        "faults_tick": "uint8_t",  # ECU_FAULT_* raised by this tick's monitors (the diagnostic task's)
         "plant_fail_safe": "uint8_t",  # DriverFailSafe of the last valid PLANT_STATUS
         "rx_tick_known": "uint8_t",  # 1 once rx_tick holds a received tick
         "crc_err_count": "uint16_t",
@@ -313,6 +315,7 @@ class EcuState:
         self.valid_frames = 0
         self.status_countdown = 0
         self.faults = 0
+        self.faults_tick = 0
         self.plant_fail_safe = 0
         self.crc_err_count = 0
         self.counter_err_count = 0
@@ -413,6 +416,7 @@ def ecu_reset(state: EcuState) -> None:
     state.valid_frames = 0
     state.status_countdown = 0
     state.faults = 0
+    state.faults_tick = 0
     state.plant_fail_safe = 0
     state.crc_err_count = 0
     state.counter_err_count = 0
@@ -488,11 +492,11 @@ def _check_e2e(state: EcuState, config: E2eP02Config, check: E2eP02CheckState, d
     status = check.status
     if status == E2E_P02STATUS_WRONGCRC:
         state.crc_err_count = inc_sat_uint16(state.crc_err_count)
-        state.faults |= ECU_FAULT_E2E_CRC
+        state.faults_tick |= ECU_FAULT_E2E_CRC
         return ECU_RX_CRC
     if status == E2E_P02STATUS_REPEATED or status == E2E_P02STATUS_WRONGSEQUENCE:
         state.counter_err_count = inc_sat_uint16(state.counter_err_count)
-        state.faults |= ECU_FAULT_E2E_COUNTER
+        state.faults_tick |= ECU_FAULT_E2E_COUNTER
         return ECU_RX_COUNTER
     if e2e_p02_map_status_to_sm(rc, status, ECU_E2E_PROFILE_BEHAVIOR) != E2E_P_OK:
         return ECU_RX_INITIAL  # the only other status of a frame with a correct CRC
@@ -544,7 +548,7 @@ def _receive_sensors(state: EcuState, data, trace) -> int:
         return result
     if reference_known == 0 or advance == 0 or advance > state.cal.sensor_tick_max_advance:
         state.stale_count = inc_sat_uint16(state.stale_count)
-        state.faults |= ECU_FAULT_SENSOR_STALE
+        state.faults_tick |= ECU_FAULT_SENSOR_STALE
         return ECU_RX_STALE
     if production:
         est_step(
@@ -567,7 +571,7 @@ def _receive_sensors(state: EcuState, data, trace) -> int:
             msg.wheel_vel[corner], limit
         ):
             state.range_err_count = inc_sat_uint16(state.range_err_count)
-            state.faults |= ECU_FAULT_SIGNAL_RANGE
+            state.faults_tick |= ECU_FAULT_SIGNAL_RANGE
             return ECU_RX_RANGE
         corner += 1
     corner = 0
@@ -621,7 +625,7 @@ def _update_state_machine(state: EcuState, valid: bool) -> None:
         if state.valid_frames >= cal.sensor_recover_frames:
             state.state = ECU_STATE_RUN
     if state.state != ECU_STATE_INIT and state.missing_ticks >= cal.sensor_degraded_ticks:
-        state.faults |= ECU_FAULT_SENSOR_TIMEOUT
+        state.faults_tick |= ECU_FAULT_SENSOR_TIMEOUT
 
 
 def _control(state: EcuState, trace) -> None:
@@ -664,7 +668,7 @@ def _control(state: EcuState, trace) -> None:
             force = body_control_force_i32(state.body_control, corner, force, damper_vel)
             current, status = current_gen_i32(state.current_gen, force, damper_vel)
             if (status & CURRENT_GEN_BRANCH_MASK) == CURRENT_GEN_ABOVE_MAX:
-                state.faults |= ECU_FAULT_CMD_CLIP
+                state.faults_tick |= ECU_FAULT_CMD_CLIP
         else:
             damper_vel = 0
             force = 0
@@ -672,7 +676,7 @@ def _control(state: EcuState, trace) -> None:
             status = ECU_TRACE_NOT_CONTROLLED
         clipped = clamp(current, cal.current_min_ma, cal.current_max_ma)
         if clipped != current:
-            state.faults |= ECU_FAULT_CMD_CLIP
+            state.faults_tick |= ECU_FAULT_CMD_CLIP
         state.desired_force_mn[corner] = force
         state.current_ma[corner] = clipped
         if trace is not None:
@@ -765,6 +769,7 @@ def ecu_step(state: EcuState, rx_frames, trace=None) -> list:
     sensors = None
     sensors_bad_length = False
     plant_status = None
+    state.faults_tick = 0
     if state.cal.sensing == ECU_SENSING_PRODUCTION:
         sensors_id = PLANT_CHASSIS_SENSORS_FRAME_ID
         sensors_length = PLANT_CHASSIS_SENSORS_LENGTH
@@ -799,7 +804,7 @@ def ecu_step(state: EcuState, rx_frames, trace=None) -> list:
     valid = result == ECU_RX_VALID
     _receive_plant_status(state, plant_status)
     if state.plant_fail_safe:
-        state.faults |= ECU_FAULT_PLANT_FAIL_SAFE
+        state.faults_tick |= ECU_FAULT_PLANT_FAIL_SAFE
     _update_state_machine(state, valid)
     if trace is not None:
         trace.sensors_e2e_status = state.sensors_check.status
@@ -807,6 +812,7 @@ def ecu_step(state: EcuState, rx_frames, trace=None) -> list:
         trace.sensors_rx_result = result
         trace.est_mode = est_control_mode(state.est)
     _control(state, trace)
+    state.faults |= state.faults_tick
 
     cmd = EcuDamperCmd()
     cmd.tick = state.sensor_tick
