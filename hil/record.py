@@ -38,6 +38,9 @@ PLANT_STATS_NAME = "plant_stats.json"
 ECU_STATS_NAME = "ecu_stats.json"
 #: The ECU node's events, one JSON object a line: its state and every error-counter step.
 ECU_EVENTS_NAME = "ecu_events.jsonl"
+#: The ECU's fault memory image, its non-volatile memory (``firmware_py/dem.py``): written by the
+#: ECU node whenever it changes, read by a restarted ECU (``kill:ECU,restart=``, an ECUReset).
+ECU_NV_NAME = "ecu_nv.bin"
 #: The journal of the fault inserter in the plant's transmit line (runs with faults only).
 PLANT_FAULTS_NAME = "plant_faults.jsonl"
 #: The journal of the fault inserter in the ECU's transmit line (runs with faults only).
@@ -65,6 +68,7 @@ RUN_DIR_NAMES = (
     PLANT_STATS_NAME,
     ECU_STATS_NAME,
     ECU_EVENTS_NAME,
+    ECU_NV_NAME,
     PLANT_FAULTS_NAME,
     ECU_FAULTS_NAME,
     PLANT_SENSOR_FAULTS_NAME,
@@ -141,6 +145,11 @@ class RunDir:
     def ecu_events(self) -> Path:
         """``ecu_events.jsonl``: the (first) ECU node's states and error-counter steps."""
         return self.path / ECU_EVENTS_NAME
+
+    @property
+    def ecu_nv(self) -> Path:
+        """``ecu_nv.bin``: the ECU's fault memory image, shared by the ECU and its replacement."""
+        return self.path / ECU_NV_NAME
 
     @property
     def plant_faults(self) -> Path:

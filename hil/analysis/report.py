@@ -13,6 +13,7 @@ from hil.analysis.metrics import RMS_METRICS, compare, run_metrics
 from hil.analysis.paper import PAPER_PEAKS_OUTSIDE_RIDE_BAND, PAPER_RANGES, PAPER_TABLES
 from hil.analysis.ride import ride_metrics, ride_table_rows
 from hil.analysis.sensitivity import VARIANTS
+from hil.diag.dtc import dtcs_phrase
 from hil.files import write_atomic
 from hil.sim.mil import COMMAND_DELAY_TICKS, RunResult
 from plant.models import ModelConfig, damper_for
@@ -428,6 +429,10 @@ def _hil_rows(h: dict) -> list[str]:
             + ", ".join(str(ecu[k]) for k in counts)
             + " |"
         )
+    if "dtcs" in ecu:
+        rows.append(f"| ECU fault memory at exit (DTC, status) | {dtcs_phrase(ecu['dtcs'])} |")
+    if ecu.get("diag_resets"):
+        rows.append(f"| ECU resets asked by a diagnostic request | {ecu['diag_resets']} |")
     if lat["p50"] is not None:
         rows.append(
             f"| command latency p50 / p99 / max (wall clock) | {1e6 * lat['p50']:.0f} / "

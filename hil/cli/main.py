@@ -30,6 +30,7 @@ SUBCOMMANDS = (
     "busload",
     "bus",
     "fmu",
+    "diag",
 )
 #: Commands whose parser lives apart from their implementation (numpy, the plant, the nodes).
 PARSERS = {"run": "hil.cli.run_args", "sim": "hil.cli.sim_args"}

@@ -59,8 +59,11 @@ from pathlib import Path
 import can
 
 from firmware_py.chassis_rx import CHASSIS_BUS_IDS, CHASSIS_RX_COUNTERS
+from firmware_py.dem import DEM_NV_FOREIGN, DemState, dem_init
 from firmware_py.ecu import EcuState
 from firmware_py.messages import (
+    DIAG_REQ_FUNC_FRAME_ID,
+    DIAG_REQ_PHYS_FRAME_ID,
     ECU_DAMPER_CMD_FRAME_ID,
     PLANT_STATE_FINISHED,
     PLANT_STATUS_FRAME_ID,
@@ -69,10 +72,13 @@ from firmware_py.messages import (
 )
 from hil.bus.config import BusConfigError, add_bus_arguments, bus_config, open_bus_from_args
 from hil.bus.lockstep import MARKER_IDS, MODES, MODES_HELP, GroupTracker, is_marker
+from hil.diag.dtc import reported_dtcs
+from hil.errors import InputFileError
 from hil.files import check_output
 from hil.nodes.gcpause import no_gc_pauses
 from hil.twin.backends import DEFAULT_BACKEND, ECU_BACKENDS, FirmwareError, PythonFirmware, open_firmware
 from hil.twin.calibration import CALIBRATIONS, DEFAULT_CALIBRATION, CalibrationError, load_calibration
+from hil.twin.dem_nv import NV_RESULT_NAMES, read_image, write_image
 from plant.sensing import IDEAL, SENSINGS, sensor_frame
 
 CONTEXT = "ECU"
@@ -98,9 +104,14 @@ READY_LINE = "READY"
 
 
 def firmware_ids(sensing: str = IDEAL) -> frozenset[int]:
-    """Identifiers the firmware reads in ``sensing`` (``ecu_step`` ignores every other one): the
-    sensor frame of that sensing, ``PLANT_STATUS`` and the chassis bus's frames."""
-    return frozenset({sensor_frame(sensing).frame_id, PLANT_STATUS_FRAME_ID}) | CHASSIS_BUS_IDS
+    """Identifiers the firmware reads in ``sensing`` (its two tasks ignore every other one): the
+    sensor frame of that sensing, ``PLANT_STATUS``, the chassis bus's frames and the diagnostic
+    requests (physical and functional)."""
+    return (
+        frozenset({sensor_frame(sensing).frame_id, PLANT_STATUS_FRAME_ID, DIAG_REQ_PHYS_FRAME_ID})
+        | {DIAG_REQ_FUNC_FRAME_ID}
+        | CHASSIS_BUS_IDS
+    )
 
 
 #: :func:`firmware_ids` of ideal sensing.
@@ -123,7 +134,15 @@ class EcuNode:
     Python firmware on the ``paper`` calibration).
     """
 
-    def __init__(self, bus: can.BusABC, mode: str = "lockstep", firmware=None, sensing: str = IDEAL):
+    def __init__(
+        self,
+        bus: can.BusABC,
+        mode: str = "lockstep",
+        firmware=None,
+        sensing: str = IDEAL,
+        nv_path: Path | None = None,
+        nv_image: bytes | None = None,
+    ):
         self.bus = bus
         self.mode = mode
         self.sensing = sensing
@@ -134,6 +153,13 @@ class EcuNode:
             firmware = PythonFirmware(load_calibration(DEFAULT_CALIBRATION))
         self.firmware = firmware
         self.state = firmware.ecu_init()
+        #: the fault memory's non-volatile image: the file ``nv_path`` (None: kept in this process
+        #: only, so that a diagnostic reset still finds it) and its last bytes
+        self.nv_path = nv_path
+        self.nv_image = nv_image
+        self.diag, self.nv_result = firmware.diag_init(nv_image)
+        self.nv_writes = 0  # images written (to the file, or kept)
+        self.diag_resets = 0  # ECU resets a diagnostic request asked for
         #: the receive queue: the driver's FIFO, or the firmware's own limit (PIL: its harness buffer)
         self.rx_queue_length = rx_queue_length(firmware.rx_capacity)
         self.pending: deque[tuple[int, bytes]] = deque(maxlen=self.rx_queue_length)
@@ -182,13 +208,38 @@ class EcuNode:
     def _run_task(self, stamp: float, answer: bool = True) -> None:
         """One task run on the queued frames; ``answer`` false (a realtime timer run without a
         sensor frame): the command the firmware returns is not sent, its status frame is."""
-        frames = self.firmware.ecu_step(self.state, list(self.pending))
+        rx = list(self.pending)
         self.pending.clear()
+        frames = self.firmware.ecu_step(self.state, rx)
+        frames += self.firmware.diag_step(self.diag, self.state, rx)
+        self._sync_nv()
         self._record_changes()
         self.steps += 1
         if not answer:
             frames = [f for f in frames if f[0] != ECU_DAMPER_CMD_FRAME_ID]
         self._send_all(frames, stamp)
+        reset = self.firmware.diag_reset_request(self.diag)
+        if reset:
+            self._reset(reset)
+
+    def _sync_nv(self) -> None:
+        """The host's NVM driver: the fault memory's image, when it changed, to the file."""
+        image = self.firmware.diag_nv_image(self.diag)
+        if image is None:
+            return
+        self.nv_image = image
+        if self.nv_path is not None:
+            write_image(self.nv_path, image)
+        self.nv_writes += 1
+
+    def _reset(self, kind: int) -> None:
+        """ECUReset: the response has gone out; restart both tasks as a power-up would, the fault
+        memory from its image (the operation cycle the image left open is ended by ``dem_init``)."""
+        if self.events_file is not None:
+            self.events_file.write(json.dumps({"run": self.steps, "ecu_reset": kind}) + "\n")
+        self.state = self.firmware.ecu_init()
+        self.diag, self.nv_result = self.firmware.diag_init(self.nv_image)
+        self.diag_resets += 1
 
     def _record_changes(self) -> None:
         """Note every change of state and every counter step, with the task run's index.
@@ -263,6 +314,13 @@ class EcuNode:
             "rx_ignored": self.rx_ignored,
             "rx_overflow": self.rx_overflow,
             "tx_errors": self.tx_errors,
+            # the diagnostic task: the fault memory's image at start, the images written, the
+            # resets asked for, responses ISO-TP refused, and the DTCs stored or failing at exit
+            "nv_result": NV_RESULT_NAMES[self.nv_result],
+            "nv_writes": self.nv_writes,
+            "diag_resets": self.diag_resets,
+            "diag_tx_refused": self.diag.tx_refused,
+            "dtcs": reported_dtcs(self.diag.dem.status),
         }
 
     def run(self) -> None:
@@ -270,6 +328,7 @@ class EcuNode:
             with no_gc_pauses():
                 self._loop()
         finally:
+            self._sync_nv()  # an image changed in the last run
             self.firmware.close()
 
     def _loop(self) -> None:
@@ -331,6 +390,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--events", type=Path, default=None, help="write state changes and counter steps as JSON lines"
     )
     parser.add_argument(
+        "--nv",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the fault memory's non-volatile image: read at start (none: a first start), written "
+        "whenever it changes; without it the image lives in this process only",
+    )
+    parser.add_argument(
         "--first-run",
         type=_run_index,
         default=0,
@@ -362,9 +429,28 @@ def open_node_firmware(ecu: str, calibration: str, build_dir: Path | None = None
     return firmware
 
 
+def nv_start_image(path: Path | None) -> bytes | None:
+    """The image ``--nv`` names, for ``diag_init``: None without the option or the file. A file
+    the fault memory would call foreign (another length or header: not an image of this firmware)
+    is refused (:class:`hil.errors.InputFileError`), so that the node never overwrites a file it
+    did not write; a corrupt image of this firmware is the ECU's to discard and report (DTC
+    C1140-44), as an ECU does with its NVM."""
+    if path is None:
+        return None
+    image = read_image(path)
+    if not image:  # no file, or an empty one (made to be written): a first start
+        return None
+    if dem_init(DemState(), image) == DEM_NV_FOREIGN:
+        raise InputFileError(
+            f"{path}: not a fault memory image of this firmware ({len(image)} bytes); "
+            "give another file or remove it"
+        )
+    return image
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    for option, path in (("--stats", args.stats), ("--events", args.events)):
+    for option, path in (("--stats", args.stats), ("--events", args.events), ("--nv", args.nv)):
         try:  # before READY: a directory or a missing one is refused, not found at the end
             check_output(path) if path is not None else None
         except OSError as exc:
@@ -376,6 +462,11 @@ def main(argv=None) -> int:
         )
     except BusConfigError as exc:  # an unknown or in-process interface: refused before anything
         print(f"ecu: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        nv_image = nv_start_image(args.nv)
+    except InputFileError as exc:
+        print(f"ecu: error: --nv: {exc}", file=sys.stderr)
         return 2
     try:
         firmware = open_node_firmware(args.ecu, args.calibration, args.build_dir, args.sensing)
@@ -391,7 +482,7 @@ def main(argv=None) -> int:
         firmware.close()
         print(f"ecu: error: cannot open the bus: {exc}", file=sys.stderr)
         return 1
-    node = EcuNode(bus, args.mode, firmware, args.sensing)
+    node = EcuNode(bus, args.mode, firmware, args.sensing, nv_path=args.nv, nv_image=nv_image)
     node.steps = args.first_run
     if args.events:
         node.events_file = open(args.events, "w", encoding="ascii", buffering=1)

@@ -162,7 +162,9 @@ class _HilRun:
         self.supply_v = supply_v
         self.sensing = sensing
         self.hub = None
-        for p in (files.trace, files.plant_stats):
+        # a reused directory: the previous run's truth, counters and ECU memory are not this run's
+        # (each run's ECU starts with a blank fault memory; its replacement reads what it wrote)
+        for p in (files.trace, files.plant_stats, files.ecu_nv):
             p.unlink(missing_ok=True)
         self.scenario_arg = scenario.source if not scenario.source.startswith("<built-in") else scenario.name
         self.markers = mode == "lockstep"
@@ -259,6 +261,8 @@ class _HilRun:
                 str(files.ecu_events_restart if restart else files.ecu_events),
                 "--first-run",
                 str(first_tick),
+                "--nv",
+                str(files.ecu_nv),
                 *self.ecu_firmware,
             ),
             stdout=subprocess.PIPE,

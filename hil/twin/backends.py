@@ -3,7 +3,11 @@
 :func:`open_firmware` returns an object with the interface the node steps each tick:
 ``ecu_init() -> state``, ``ecu_step(state, rx_frames) -> tx_frames`` (frames as
 ``[(can_id, bytes)]``), ``name``, ``calibration`` (a :class:`~hil.twin.calibration.Calibration`),
-``rx_capacity`` (frames one step takes at most; None: no limit of its own) and ``close()``.
+``rx_capacity`` (frames one step takes at most; None: no limit of its own) and ``close()``;
+and the diagnostic task that runs after each ``ecu_step`` (``firmware_py/diag.py``):
+``diag_init(image) -> (diag, nv_result)``, ``diag_step(diag, state, rx_frames) -> tx_frames``,
+``diag_nv_image(diag) -> bytes | None`` (the fault memory's image when it changed, which clears
+the change) and ``diag_reset_request(diag) -> UDS_RESET_*``.
 The state has the field names of ``firmware_py.ecu.EcuState`` in every backend (a ctypes
 ``ecu_state_t`` for the C ones), so the node reads its state and counters the same way.
 
@@ -64,6 +68,25 @@ class PythonFirmware:
         from firmware_py.ecu import ecu_step
 
         return ecu_step(state, rx_frames)
+
+    def diag_init(self, image: bytes | None):
+        from firmware_py.diag import DiagState, diag_init
+
+        diag = DiagState()
+        return diag, diag_init(diag, image)
+
+    def diag_step(self, diag, state, rx_frames) -> list:
+        from firmware_py.diag import diag_step
+
+        return diag_step(diag, state, rx_frames)
+
+    def diag_nv_image(self, diag) -> bytes | None:
+        from firmware_py.diag import diag_nv_dirty, diag_nv_image
+
+        return bytes(diag_nv_image(diag)) if diag_nv_dirty(diag) else None
+
+    def diag_reset_request(self, diag) -> int:
+        return diag.srv.reset_request
 
     def close(self) -> None:
         pass

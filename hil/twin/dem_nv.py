@@ -17,9 +17,25 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from firmware_py.dem import DemState, dem_nv_dirty, dem_nv_write
+from firmware_py.dem import (
+    DEM_NV_BLANK,
+    DEM_NV_CORRUPT,
+    DEM_NV_FOREIGN,
+    DEM_NV_OK,
+    DemState,
+    dem_nv_dirty,
+    dem_nv_write,
+)
 from hil.errors import InputFileError
 from hil.files import write_bytes_atomic
+
+#: ``dem_init``'s verdicts on an image, by name (the ECU node's ``--stats``).
+NV_RESULT_NAMES = {
+    DEM_NV_OK: "ok",
+    DEM_NV_BLANK: "blank",
+    DEM_NV_CORRUPT: "corrupt",
+    DEM_NV_FOREIGN: "foreign",
+}
 
 
 def read_image(path: Path) -> bytes | None:

@@ -1,0 +1,238 @@
+"""The ECU node's diagnostic task against udsoncan over can-isotp (``hil.diag.client``), as a tester
+meets a running ECU: live identifiers, a fault becoming a confirmed DTC with its snapshot, an
+ECUReset that keeps the fault memory, the image file across a restart; ``hil diag`` itself
+against an ECU node process; and a HIL run's fault memory."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import can
+import pytest
+from test_ecu import Plant
+
+from firmware_py import dem as dm
+from firmware_py.dids import DID_CURRENTS, DID_STATES
+from firmware_py.messages import ECU_STATE_RUN
+from hil.diag import client as dc
+from hil.diag.dtc import dtc_text
+from hil.errors import InputFileError
+from hil.nodes.ecu_node import EcuNode, nv_start_image
+
+TIMEOUT_DTC = dm.dem_dtc_of_event(dm.DEM_EVENT_SENSOR_TIMEOUT)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class Rig:
+    """An ECU node (Python firmware, realtime) in a thread on a python-can virtual bus, a plant
+    thread sending PLANT_SENSORS every millisecond (``gap`` pauses it), and a tester's bus."""
+
+    def __init__(self, nv_path=None, nv_image=None) -> None:
+        self.channel = f"diag-{uuid.uuid4().hex}"
+        self.node = EcuNode(self._bus(), "realtime", nv_path=nv_path, nv_image=nv_image)
+        self.stop = threading.Event()
+        self.pause = threading.Event()
+        self.threads = [threading.Thread(target=self.node.run), threading.Thread(target=self._plant)]
+        self.tester = self._bus()
+
+    def _bus(self):
+        return can.Bus(interface="virtual", channel=self.channel, receive_own_messages=False, fd=True)
+
+    def _plant(self) -> None:
+        bus, plant = self._bus(), Plant()
+        nxt = time.monotonic()
+        while not self.stop.is_set():
+            if not self.pause.is_set():
+                can_id, data = plant.sensors()
+                bus.send(can.Message(arbitration_id=can_id, data=data, is_fd=True, is_extended_id=False))
+            nxt += 0.001
+            time.sleep(max(0.0, nxt - time.monotonic()))
+        bus.shutdown()
+
+    def __enter__(self):
+        for t in self.threads:
+            t.start()
+        deadline = time.monotonic() + 10
+        while self.node.state.state != ECU_STATE_RUN:
+            assert time.monotonic() < deadline, "the ECU did not reach RUN"
+            time.sleep(0.01)
+        return self
+
+    def gap(self, ticks: int) -> None:
+        """Stop the sensor frames for about ``ticks`` periods (well past the timeout), then resume."""
+        self.pause.set()
+        time.sleep(ticks * 0.001)
+        self.pause.clear()
+        deadline = time.monotonic() + 10
+        while self.node.state.state != ECU_STATE_RUN:
+            assert time.monotonic() < deadline, "the ECU did not return to RUN"
+            time.sleep(0.01)
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.node.stop_requested = True
+        for t in self.threads:
+            t.join()
+        self.node.bus.shutdown()
+        self.tester.shutdown()
+
+
+def confirmed(c) -> list[int]:
+    return [d.id for d in c.get_dtc_by_status_mask(dm.DEM_UDS_STATUS_CDTC).service_data.dtcs]
+
+
+def test_live_identifiers_a_fault_confirmed_with_its_snapshot_and_a_reset_that_keeps_it(tmp_path):
+    nv = tmp_path / "ecu_nv.bin"
+    with Rig(nv_path=nv) as rig, dc.client(rig.tester) as c:
+        states = c.read_data_by_identifier_first(DID_STATES)
+        assert states["state"] == ECU_STATE_RUN
+        currents = c.read_data_by_identifier_first(DID_CURRENTS)
+        assert set(currents) == set(dc.CORNERS)
+        assert confirmed(c) == []
+        before = rig.node.diag.tick
+        rig.gap(50)
+        assert confirmed(c) == [TIMEOUT_DTC]
+        snap = c.get_dtc_snapshot_by_dtc_number(TIMEOUT_DTC, record_number=0x01).service_data.dtcs[0]
+        frame = snap.snapshots[0].data
+        assert before < frame["tick"] <= rig.node.diag.tick  # the task run that failed
+        assert frame["state"] in (ECU_STATE_RUN, 2)  # RUN or DEGRADED, when the timeout qualified
+        ext = c.get_dtc_extended_data_by_dtc_number(
+            TIMEOUT_DTC, record_number=dm.DEM_EXT_OCCURRENCE, data_size=1
+        )
+        assert ext.service_data.dtcs[0].extended_data[0].raw_data == bytes([1])
+        assert nv.is_file() and rig.node.nv_writes >= 1
+        c.ecu_reset(0x01)
+        deadline = time.monotonic() + 5
+        while rig.node.diag_resets == 0:
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        assert confirmed(c) == [TIMEOUT_DTC]  # kept across the reset
+    counters = rig.node.counters()
+    assert counters["diag_resets"] == 1 and counters["dtcs"] == {
+        dtc_text(TIMEOUT_DTC): counters["dtcs"][dtc_text(TIMEOUT_DTC)]
+    }
+    # a new ECU on the file: the confirmed DTC is still there; cleared, it is gone for good
+    with Rig(nv_path=nv, nv_image=nv_start_image(nv)) as rig, dc.client(rig.tester) as c:
+        assert rig.node.counters()["nv_result"] == "ok"
+        assert confirmed(c) == [TIMEOUT_DTC]
+        c.clear_dtc(0xFFFFFF)  # through the 0x78 until the node wrote the image
+        assert confirmed(c) == []
+    with Rig(nv_path=nv, nv_image=nv_start_image(nv)) as rig, dc.client(rig.tester) as c:
+        assert confirmed(c) == []
+
+
+def test_the_node_refuses_a_foreign_image_file_and_takes_an_empty_one(tmp_path):
+    foreign = tmp_path / "notes.txt"
+    foreign.write_text("my notes, not an image\n")
+    with pytest.raises(InputFileError, match="not a fault memory image"):
+        nv_start_image(foreign)
+    assert foreign.read_text() == "my notes, not an image\n"
+    empty = tmp_path / "empty.bin"
+    empty.write_bytes(b"")
+    assert nv_start_image(empty) is None
+    assert nv_start_image(tmp_path / "absent.bin") is None
+    corrupt = bytearray(dm.dem_nv_write(dm.DemState()))
+    corrupt[-1] ^= 0xFF
+    (tmp_path / "corrupt.bin").write_bytes(bytes(corrupt))
+    assert nv_start_image(tmp_path / "corrupt.bin") == bytes(corrupt)  # the ECU's to discard and report
+
+
+def test_the_client_codecs_match_the_firmware_identifiers():
+    from firmware_py.dids import DIDS, did_size
+    from firmware_py.uds import UDS_DID_SNAPSHOT, UDS_SNAPSHOT_SIZE
+
+    assert set(dc.DID_FIELDS) == {did for did, _ in DIDS}
+    for did, size in DIDS:
+        assert dc.did_size(dc.DID_FIELDS[did]) == size == did_size(did), hex(did)
+    assert dc.did_size(dc.SNAPSHOT_FIELDS) == UDS_SNAPSHOT_SIZE
+    assert UDS_DID_SNAPSHOT == 0xDF00
+
+
+def _hil(*args, timeout=60):
+    return subprocess.run(
+        [sys.executable, "-m", "hil", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
+    )
+
+
+@pytest.mark.xdist_group("udsbus-diag")
+def test_hil_diag_against_an_ecu_node_process(tmp_path):
+    channel = f"d{uuid.uuid4().hex[:10]}"
+    env = dict(os.environ)
+    ecu = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hil.nodes.ecu_node",
+            "--mode",
+            "realtime",
+            "--channel",
+            channel,
+            "--nv",
+            str(tmp_path / "nv.bin"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
+    try:
+        assert ecu.stdout.readline().strip() == "READY"
+        r = _hil("diag", "read", "states", "0x0101", "--channel", channel, "--json")
+        assert r.returncode == 0, r.stderr
+        out = json.loads(r.stdout)
+        assert out["0x0102"]["value"]["state"] == 0  # no plant: INIT
+        assert out["0x0101"]["value"] == {"FL": 0, "FR": 0, "RL": 0, "RR": 0}
+        r = _hil("diag", "dtcs", "--channel", channel)
+        assert r.returncode == 0 and "no DTC" in r.stdout, r.stdout + r.stderr
+        r = _hil("diag", "write-vin", "WDB1234561A000001", "--channel", channel)
+        assert r.returncode == 0 and "WDB1234561A000001" in r.stdout, r.stderr
+        r = _hil("diag", "read", "nonsense", "--channel", channel)
+        assert r.returncode == 2 and r.stderr.count("\n") == 1 and "unknown identifier" in r.stderr
+        r = _hil("diag", "clear", "X9999", "--channel", channel)
+        assert r.returncode == 2 and "not a DTC" in r.stderr
+    finally:
+        ecu.send_signal(2)
+        ecu.wait(timeout=10)
+    r = _hil("diag", "info", "--channel", channel, "--timeout", "0.3")
+    assert r.returncode == 1 and "no response from the ECU" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_a_fault_inserted_in_a_run_is_a_confirmed_dtc_with_the_snapshot_of_its_tick(tmp_path):
+    """``drop:PLANT_SENSORS@2000-2050``: the third task run without a sensor frame (plant tick 2002;
+    the snapshot's tick counts task runs from 1) confirms the timeout; the run's image holds it."""
+    from firmware_py.calibration import CAL_SENSOR_DEGRADED_TICKS
+
+    out = tmp_path / "run"
+    r = _hil(
+        "run",
+        "--scenario",
+        "roll",
+        "--fault",
+        "drop:PLANT_SENSORS@2000-2050",
+        "--out",
+        str(out),
+        "--quiet",
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    stats = json.loads((out / "roll" / "ecu_stats.json").read_text())
+    status = stats["dtcs"][dtc_text(TIMEOUT_DTC)]
+    assert status & dm.DEM_UDS_STATUS_CDTC and not status & dm.DEM_UDS_STATUS_TF  # confirmed, healed
+    assert set(stats["dtcs"]) == {dtc_text(TIMEOUT_DTC)}  # nothing else
+    dem = dm.DemState()
+    assert dm.dem_init(dem, (out / "roll" / "ecu_nv.bin").read_bytes()) == dm.DEM_NV_OK
+    snap = dm.dem_snapshot_of_event(dem, dm.DEM_EVENT_SENSOR_TIMEOUT)
+    assert snap.tick == 2000 + CAL_SENSOR_DEGRADED_TICKS
+    report = (out / "report.md").read_text()
+    assert (
+        f"| ECU fault memory at exit (DTC, status) | {dtc_text(TIMEOUT_DTC)} confirmed (0x{status:02X}) |"
+        in report
+    )
