@@ -209,7 +209,9 @@ class HilRunRecord:
     wrote, in the order they started (the first ECU's, then its replacement's);
     ``frames_logged`` the frames the logger wrote to the log; ``bus`` the bus's description
     (a private udsbus, a shared channel, a configured interface); ``hub`` the udsbus hub's
-    counters (:meth:`hil.nodes.run_bus.RunBus.hub_stats`), None on another interface.
+    counters (:meth:`hil.nodes.run_bus.RunBus.hub_stats`), None on another interface;
+    ``diag_steps`` the results of the scenario's scripted diagnostic steps
+    (:meth:`hil.diag.steps.ScriptedTester.results`), ``diag_error`` the tester's error, if any.
     """
 
     files: RunDir
@@ -218,6 +220,8 @@ class HilRunRecord:
     frames_logged: int
     bus: str
     hub: dict | None = None
+    diag_steps: tuple = ()
+    diag_error: str | None = None
 
 
 @dataclass(frozen=True)

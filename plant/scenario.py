@@ -24,6 +24,11 @@ File format (every field is checked; unknown fields are errors)::
     start_tick = 2000
     end_tick = 2050
 
+    [[diag]]                          # zero or more diagnostic steps for `hil run`
+    at_s = 1.0                        # (docs/diagnostics.md, "Scripted steps"; hil/diag/steps.py)
+    request = "22 01 01"
+    expect = "62 01 01"
+
     [road.left]                       # optional explicit profile for a track that has no bump
     distance_m = [0.0, 10.0, 10.0]    # non-decreasing; repeat a distance for a step
     height_m   = [0.0, 0.0, 0.02]
@@ -199,6 +204,7 @@ _TOP_FIELDS = {
     "bump",
     "road",
     "fault",
+    "diag",
     "manoeuvre",
 }
 _BUMP_FIELDS = {"track", "front_axle_arrival_s", "start_m", "length_m", "height_m"}
@@ -338,6 +344,9 @@ class Scenario:
     driver: DriverInputs | None = None
     """The driver's inputs over the run (:class:`plant.driver.DriverInputs`); None: the road's
     constant speed straight ahead."""
+    diag: tuple = ()
+    """The ``[[diag]]`` tables, as written: ``hil run``'s scripted diagnostic steps (``hil/diag/steps.py``
+    parses and checks them; the plant does not read them)."""
 
     def __post_init__(self):
         check_name(self.name)
@@ -890,8 +899,21 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     faults = data.get("fault", [])
     if not isinstance(faults, list) or not all(isinstance(f, dict) for f in faults):
         raise ScenarioError("fault: must be an array of tables ([[fault]])")
+    diag = data.get("diag", [])
+    if not isinstance(diag, list) or not all(isinstance(d, dict) for d in diag):
+        raise ScenarioError("diag: must be an array of tables ([[diag]])")
     return Scenario(
-        name, road, duration, description, source, tuple(faults), model, sensing, sensor_seed, driver
+        name,
+        road,
+        duration,
+        description,
+        source,
+        tuple(faults),
+        model,
+        sensing,
+        sensor_seed,
+        driver,
+        tuple(diag),
     )
 
 

@@ -236,3 +236,26 @@ def test_a_fault_inserted_in_a_run_is_a_confirmed_dtc_with_the_snapshot_of_its_t
         f"| ECU fault memory at exit (DTC, status) | {dtc_text(TIMEOUT_DTC)} confirmed (0x{status:02X}) |"
         in report
     )
+
+
+def test_a_killed_and_restarted_ecu_still_reports_what_it_confirmed(tmp_path):
+    out = tmp_path / "run"
+    r = _hil(
+        "run",
+        "--scenario",
+        "roll",
+        "--fault",
+        "drop:PLANT_SENSORS@1000-1050",
+        "--fault",
+        "kill:ECU@3000,restart=200",
+        "--out",
+        str(out),
+        "--quiet",
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    run = out / "roll"
+    assert not (run / "ecu_stats.json").exists()  # the first ECU was killed: no counters of its own
+    restarted = json.loads((run / "ecu_stats_restart.json").read_text())
+    assert restarted["nv_result"] == "ok"  # it read the image the killed one wrote
+    assert restarted["dtcs"][dtc_text(TIMEOUT_DTC)] & dm.DEM_UDS_STATUS_CDTC

@@ -393,6 +393,29 @@ def _fault_rows(table: dict) -> list[str]:
     return rows
 
 
+def _diag_step_lines(block: dict) -> list[str]:
+    """The scripted diagnostic steps' table (``[[diag]]``, ``docs/diagnostics.md``) and its count."""
+    steps = block["diag_steps"]
+    passed = sum(1 for r in steps if r["passed"])
+    lines = [f"Scripted diagnostic steps: {passed} of {len(steps)} passed.", ""]
+    lines += [
+        "| # | at (s) | request | expected | answer | sent / answered (s) | result |",
+        "| ---: | ---: | --- | --- | --- | --- | --- |",
+    ]
+    for i, r in enumerate(steps, start=1):
+        expect = "any" if r["expect"] is None else (r["expect"] or "none") + ("..." if r["expect"] else "")
+        sent = "-" if r["sent_s"] is None else f"{r['sent_s']:.3f}"
+        answered = "-" if r["answered_s"] is None else f"{r['answered_s']:.3f}"
+        via = " (functional)" if r["functional"] else ""
+        lines.append(
+            f"| {i} | {r['at_s']:.3f} | {r['request']}{via} | {expect} | {r['answer'] or 'none'} | "
+            f"{sent} / {answered} | {'pass' if r['passed'] else 'FAIL'} |"
+        )
+    if block.get("diag_tester_error"):
+        lines += ["", f"The tester failed: {block['diag_tester_error']}."]
+    return lines + [""]
+
+
 def _hil_rows(h: dict) -> list[str]:
     p = h["plant"]
     lat = p["command_latency_s"]
@@ -527,6 +550,8 @@ def write_report(summary: dict, path: Path) -> None:
             lines += ["HIL run (semi-active over the bus):", ""] + _hil_rows(block["hil"]) + [""]
         if "faults" in block:
             lines += ["Faults inserted (`docs/faults.md`):", ""] + _fault_rows(block["faults"]) + [""]
+        if "diag_steps" in block:
+            lines += _diag_step_lines(block)
         if "paper_model" in block:
             lines += [f"Improvement %, the `paper` model beside this `{block['model']}` model:", ""]
             lines += _model_rows(block) + [""]

@@ -28,6 +28,8 @@ below turns one kind of evidence into a sentence; a run with no sentence is vali
   list, :data:`ECU_ERROR_COUNTERS`; :func:`status_frame_counts`), the ECU leaving RUN for
   DEGRADED or FAILSAFE, commands the plant rejected, the damper driver's fail-safe.
 * **Non-finite states**: a NaN or infinite value in the truth trace (tick and output named).
+* **ECU resets**: a diagnostic request (UDS ECUReset) restarted the ECU during the run (its
+  events say at which task run): what follows is another power-up's.
 
 With faults inserted the errors they are meant to cause in the nodes are the point of the
 run, so the nodes' error counters, states and fail-safes are left out when a fault acted
@@ -422,6 +424,22 @@ def ecu_states(events_paths) -> list[int]:
     return [int(ev["state"]) for path in events_paths for ev in read_jsonl(path) if "state" in ev]
 
 
+def ecu_resets(events_paths) -> list[int]:
+    """The task runs at which a diagnostic request reset the ECU (``ecu_reset`` in its events)."""
+    return [int(ev["run"]) for path in events_paths for ev in read_jsonl(path) if "ecu_reset" in ev]
+
+
+def reset_reasons(resets: list[int]) -> list[str]:
+    """An ECU reset by a diagnostic request: its numbers after the reset are another power-up's."""
+    if not resets:
+        return []
+    runs = ", ".join(str(r) for r in resets)
+    return [
+        f"the ECU was reset by a diagnostic request (ECUReset) at task run {runs}: the run's numbers "
+        "mix power-ups"
+    ]
+
+
 def verdict(reasons: list[str]) -> dict:
     """The ``validity`` block of ``summary.json``."""
     return {"valid": not reasons, "reasons": list(reasons)}
@@ -481,6 +499,8 @@ def scenario_validity(
         reasons += log_reasons(inspection.report, inspection.frames, sent=sent, account=account)
         bus_counts = status_frame_counts(inspection.report)
     states = ecu_states(run.ecu_events)
+    checked.append("ECU resets by diagnostic requests")
+    reasons += reset_reasons(ecu_resets(run.ecu_events))
     reasons += node_reasons(plant, ecu_runs, states, account=account, bus_counts=bus_counts)
     checked.append("the plant's damper and the ECU's calibration against the run's model")
     reasons += calibration_reasons(ecu_runs, semi.model, plant.get("damper"))

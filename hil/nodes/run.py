@@ -34,6 +34,7 @@ import can
 
 from hil.bus.config import bus_config, open_bus
 from hil.bus.lockstep import EPOCH_S, is_marker
+from hil.diag.steps import ScriptedTester
 from hil.faults.env import fault_env
 from hil.faults.inserter import unwrap_tick
 from hil.faults.spec import sensor_faults, write_faults_file
@@ -65,6 +66,11 @@ ECU_EXIT_TIMEOUT_S = 5.0
 LOGGER_NAP_S = 0.005
 PROGRESS_INTERVAL_S = 1.0
 LOGGER_CONTEXT = "LOGGER"
+#: Lockstep with scripted diagnostic steps: the log's reordering window, s of simulated time (the
+#: tester's frame reaches the logger within a wall millisecond or two; at ten times real time that
+#: is 20 ms of the run). A frame later than that is still logged, out of order, and the verdict
+#: says the log cannot be checked.
+TESTER_LOG_WINDOW_S = 0.1
 
 __all__ = ["ensure_bus_available", "run_hil"]
 
@@ -82,6 +88,7 @@ def run_hil(
     supply_v: float | None = None,
     ecu: str = "python",
     sensing: str | None = None,
+    diag_steps=(),
 ) -> HilRunRecord:
     """One semi-active HIL run; returns its record: the files written, the bus's statistics and its
     description (:class:`hil.record.HilRunRecord`).
@@ -104,20 +111,28 @@ def run_hil(
     ``kill:ECU`` fault with ``restart=R`` is an outage of R ticks (:class:`EcuOutage`). Sensor
     faults (:mod:`plant.sensor_faults`) are applied by the plant node itself
     (``--sensor-faults``) and journaled in ``plant_sensor_faults.jsonl``.
+
+    ``diag_steps`` (:class:`hil.diag.steps.DiagStep`) are sent by a tester on the run's bus as the
+    run's clock reaches each (:class:`hil.diag.steps.ScriptedTester`); their results are in the
+    record.
     """
     sensing = resolve_sensing(model or scenario.model, scenario.sensing, sensing)
     run = _HilRun(
         scenario, out_dir, mode, list(faults), RunBus(shared_channel), epoch_s, model, supply_v, sensing
     )
     run.ecu_firmware = ecu_firmware_args(ecu, calibration_for_model(model or scenario.model), sensing)
+    if diag_steps:
+        run.log_window_s = TESTER_LOG_WINDOW_S
     try:
         run.open_logger()
         run.place_logger_and_hub()
         run.start_ecu(0)
+        run.start_tester(diag_steps)
         run.start_plant()
         run.follow(progress)
         run.check_exits()
     finally:
+        run.stop_tester()
         run.close()
     return run.result()
 
@@ -182,6 +197,15 @@ class _HilRun:
         self.logger_bus = None
         self.writer: CandumpWriter | TimeOrderedWriter | None = None
         self.ecu_firmware: list[str] = []  # hil-ecu --ecu/--calibration (run_hil sets them)
+        self.tester: ScriptedTester | None = None
+        #: lockstep: how far behind the newest frame one may arrive and still be logged in order:
+        #: one period for the nodes (they hand the period on); the scripted tester is outside the
+        #: simulation, its frame stamped with the clock it last saw, so it gets TESTER_LOG_WINDOW_S
+        self.log_window_s = CONTROL_PERIOD_S
+        #: the run's clock, s: the latest frame's simulated time (lockstep), or the wall time since
+        #: the first frame (realtime); the scripted tester's
+        self.clock_s = 0.0
+        self.first_stamp: float | None = None
 
     def _fault_env(self, node: str, log_name: str, **kwargs) -> dict:
         return fault_env(
@@ -238,7 +262,7 @@ class _HilRun:
             raise HilRunError(f"cannot open the bus ({self.bus.description}): {exc}") from None
         self.writer = CandumpWriter(self.files.log, channel=str(channel or "vcan0"))
         if self.mode == "lockstep":  # simulated timestamps: a tick's frames may arrive interleaved
-            self.writer = TimeOrderedWriter(self.writer, window_s=CONTROL_PERIOD_S)
+            self.writer = TimeOrderedWriter(self.writer, window_s=self.log_window_s)
 
     def place_logger_and_hub(self) -> None:
         if self.cpus:
@@ -341,6 +365,7 @@ class _HilRun:
             if msg is not None:
                 if not is_marker(msg):  # simulation plumbing, not bus traffic
                     self.writer.write(msg)
+                    self._advance_clock(msg.timestamp)
                 if outage is not None:
                     raw = sensor_tick(msg, self.sensing)
                     if raw is not None:  # the frame carries 16 bits of the tick: unwrap it
@@ -371,6 +396,40 @@ class _HilRun:
             # keeps running, and in realtime keeps sending: stop it after a grace period
             if now - plant_done_at >= ECU_EXIT_TIMEOUT_S:
                 break
+
+    def _advance_clock(self, stamp: float) -> None:
+        if self.mode == "lockstep":
+            self.clock_s = max(self.clock_s, stamp - self.epoch_s)
+            return
+        if self.first_stamp is None:
+            self.first_stamp = stamp
+        self.clock_s = max(self.clock_s, stamp - self.first_stamp)
+
+    def _stamp(self) -> float:
+        """The timestamp of a frame the tester sends now: the run's time (lockstep), wall time."""
+        return self.epoch_s + self.clock_s if self.mode == "lockstep" else time.time()
+
+    def _open_tester_bus(self):
+        extra = {"fd": True, **self.bus.logger_kwargs}
+        if bus_config(LOGGER_CONTEXT, **self.bus.logger_kwargs).get("interface") == "udsbus":
+            extra["preserve_timestamps"] = True  # the run's time, as the nodes' frames carry
+        return open_bus(LOGGER_CONTEXT, **extra)
+
+    def start_tester(self, steps) -> None:
+        """The scripted diagnostic steps' tester, on the bus before the plant starts."""
+        if not steps:
+            return
+        self.tester = ScriptedTester(steps, self._open_tester_bus, lambda: self.clock_s, self._stamp)
+        self.tester.start()
+
+    def stop_tester(self) -> None:
+        """Let the tester finish the step it waits on (at most its timeout), then stop it."""
+        tester = self.tester
+        if tester is None:
+            return
+        if tester.is_alive():
+            tester.stop()
+            tester.join(timeout=max(s.timeout_s for s in tester.steps) + 1.0)
 
     def _watch_ecu(self) -> None:
         """While the plant runs: a killed ECU starts an outage, any other ECU exit fails the run."""
@@ -432,4 +491,6 @@ class _HilRun:
             frames_logged=self.writer.count,
             bus=self.bus.description,
             hub=self.hub,
+            diag_steps=tuple(self.tester.results()) if self.tester is not None else (),
+            diag_error=self.tester.error if self.tester is not None else None,
         )

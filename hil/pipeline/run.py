@@ -11,8 +11,9 @@ command prints. A run that cannot complete raises :class:`hil.errors.RunFailed` 
 
 Exit status: :data:`EXIT_VALID` (0) for a complete and valid run; :data:`EXIT_INVALID` (3) for
 a complete run whose own evidence contradicts its numbers (``summary.json``
-``validity.reasons``); 1 for a run that could not complete (a node failed or was killed,
-Ctrl-C, a full disk); 2 for bad arguments or input.
+``validity.reasons``); :data:`EXIT_STEPS_FAILED` (4) for a complete and valid run one of whose
+scripted diagnostic steps failed (``summary.json`` ``diag_steps``); 1 for a run that could not
+complete (a node failed or was killed, Ctrl-C, a full disk); 2 for bad arguments or input.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from hil.analysis.metrics import run_metrics
 from hil.bus import dbc
 from hil.bus.lockstep import EPOCH_S
 from hil.control.reference import PassiveController
+from hil.diag.steps import DiagStepError, parse_steps, step_failures
 from hil.errors import CliError, InputError, RunFailed, Terminated
 from hil.faults.inserter import unwrap_tick
 from hil.faults.spec import (
@@ -70,6 +72,8 @@ from plant.vehicle import CONTROL_PERIOD_S, DEFAULT_SUBSTEPS, N_OUTPUTS
 
 EXIT_VALID = 0
 EXIT_INVALID = 3
+#: A complete, valid run whose scripted diagnostic steps (``[[diag]]``) did not all pass.
+EXIT_STEPS_FAILED = 4
 #: Frames per tick of a fault-free run, for the progress bar's estimate: a sensor frame and its
 #: command every tick, PLANT_STATUS and ECU_STATUS every tenth.
 FRAMES_PER_TICK = 2.2
@@ -122,17 +126,38 @@ class RunOutcome:
         return list(self.summary["validity"]["reasons"])
 
     @property
+    def step_failures(self) -> list[str]:
+        """A sentence per failed scripted diagnostic step, scenario by scenario."""
+        lines = []
+        for name, block in self.summary["scenarios"].items():
+            lines += [f"{name}: {line}" for line in step_failures(block.get("diag_steps", []))]
+            if block.get("diag_tester_error"):
+                lines.append(f"{name}: the diagnostic tester failed: {block['diag_tester_error']}")
+        return lines
+
+    @property
     def exit_status(self) -> int:
-        return EXIT_VALID if self.valid else EXIT_INVALID
+        if not self.valid:
+            return EXIT_INVALID
+        return EXIT_STEPS_FAILED if self.step_failures else EXIT_VALID
 
     def verdict_lines(self) -> list[str]:
-        """The verdict: one line when valid (stdout), else a heading and one line per reason (stderr)."""
+        """The verdict: one line when valid (stdout), else a heading and one line per reason (stderr);
+        then a heading and a line per failed diagnostic step, if any."""
+        failed = self.step_failures
+        steps = (
+            [f"diagnostic steps: NOT ALL PASSED (exit status {EXIT_STEPS_FAILED} if valid):"]
+            + [f"  {line}" for line in failed]
+            if failed
+            else []
+        )
         if self.valid:
-            return ["verdict: valid"]
+            return ["verdict: valid", *steps]
         reasons = self.reasons
         return [
             f"verdict: NOT VALID ({len(reasons)} reasons, exit status {EXIT_INVALID}):",
             *(f"  {r}" for r in reasons),
+            *steps,
         ]
 
 
@@ -186,6 +211,14 @@ def scenario_faults(options: RunOptions, scenario) -> list:
     return faults
 
 
+def scenario_steps(scenario) -> tuple:
+    """The scenario's scripted diagnostic steps (its ``[[diag]]`` tables), checked."""
+    try:
+        return parse_steps(scenario.diag, scenario.duration_s, scenario.source)
+    except DiagStepError as exc:
+        raise InputError(str(exc)) from None
+
+
 def scenario_sensing(options: RunOptions, scenario) -> str:
     """The sensing of a scenario's run: ``--sensing``, else the scenario's, else its model's."""
     return sensing_for(scenario, options.model, options.sensing)
@@ -220,6 +253,7 @@ def run(options: RunOptions) -> RunOutcome:
     scenarios = [load_scenario(n) for n in scenario_names(options.scenario)]
     check_scenario_names((sc.name, sc.source) for sc in scenarios)
     faults_per_scenario = {sc.name: scenario_faults(options, sc) for sc in scenarios}
+    steps_per_scenario = {sc.name: scenario_steps(sc) for sc in scenarios}
     ensure_bus_available(options.channel)
     try:
         node_cpus()  # $HIL_NODE_CPUS refused before anything runs, not when the first scenario starts
@@ -245,7 +279,16 @@ def run(options: RunOptions) -> RunOutcome:
         try:
             for sc in scenarios:
                 current = sc
-                run_scenario(options, sc, faults_per_scenario[sc.name], out.path, command, summary, bar)
+                run_scenario(
+                    options,
+                    sc,
+                    faults_per_scenario[sc.name],
+                    out.path,
+                    command,
+                    summary,
+                    bar,
+                    steps_per_scenario[sc.name],
+                )
             summary["complete"] = True
         except BaseException as exc:  # recorded in the summary, then raised again below
             error = exc
@@ -360,7 +403,9 @@ def partial_run(files: RunDir, sensing: str = "ideal") -> dict:
     }
 
 
-def run_scenario(options: RunOptions, sc, faults, out_dir: Path, command: str, summary: dict, bar) -> None:
+def run_scenario(
+    options: RunOptions, sc, faults, out_dir: Path, command: str, summary: dict, bar, steps=()
+) -> None:
     """One scenario: the HIL run, then its block of ``summary`` (:func:`scenario_summary`)."""
     t0 = time.perf_counter()
     run_dir = out_dir / sc.name
@@ -382,6 +427,7 @@ def run_scenario(options: RunOptions, sc, faults, out_dir: Path, command: str, s
         supply_v=options.supply_v,
         ecu=options.ecu,
         sensing=scenario_sensing(options, sc),
+        diag_steps=steps,
     )
     bar.update(done + _expected_frames(sc) - bar.count)  # the estimate's share of this scenario, done
     block = scenario_summary(options, sc, faults, record, out_dir, command)
@@ -422,6 +468,10 @@ def scenario_summary(
     block["hil"]["logs"] = [str(p.relative_to(out_dir)) for p in (files.log, *logs)]
     block["hil"]["bus"] = record.bus
     block["hil"]["hub"] = record.hub
+    if record.diag_steps:
+        block["diag_steps"] = list(record.diag_steps)
+    if record.diag_error:
+        block["diag_tester_error"] = record.diag_error
     block["validity"] = validity.scenario_validity(
         record,
         inspection,
