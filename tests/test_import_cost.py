@@ -115,9 +115,9 @@ def test_mf4_works_after_the_deferral(tmp_path):
 
 #: What a command runs on, imported when it runs, never to print a help or the version.
 HEAVY = ("numpy", "scipy", "matplotlib", "numba", "cantools", "can")
-#: ``hil replay --help`` lists python-can's own bus options (``can.cli``): python-can, without
-#: asammdf or pandas (the deferral above), and nothing else of :data:`HEAVY`.
-NEEDS_PYTHON_CAN = {"replay"}
+#: ``hil replay --help`` and ``hil diag --help`` list python-can's own bus options (``can.cli``):
+#: python-can, without asammdf or pandas (the deferral above), and nothing else of :data:`HEAVY`.
+NEEDS_PYTHON_CAN = {"replay", "diag"}
 
 
 def _loaded_after(argv: list[str]) -> list[str]:
