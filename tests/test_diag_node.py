@@ -34,8 +34,9 @@ class Rig:
     """An ECU node (Python firmware, realtime) in a thread on a python-can virtual bus, a plant
     thread sending PLANT_SENSORS every millisecond (``gap`` pauses it), and a tester's bus."""
 
-    def __init__(self, nv_path=None, nv_image=None) -> None:
-        self.channel = f"diag-{uuid.uuid4().hex}"
+    def __init__(self, nv_path=None, nv_image=None, interface: str = "virtual") -> None:
+        self.interface = interface
+        self.channel = f"d{uuid.uuid4().hex[:12]}"
         self.node = EcuNode(self._bus(), "realtime", nv_path=nv_path, nv_image=nv_image)
         self.stop = threading.Event()
         self.pause = threading.Event()
@@ -43,6 +44,8 @@ class Rig:
         self.tester = self._bus()
 
     def _bus(self):
+        if self.interface == "udsbus":
+            return can.Bus(interface="udsbus", channel=self.channel, fd=True)
         return can.Bus(interface="virtual", channel=self.channel, receive_own_messages=False, fd=True)
 
     def _plant(self) -> None:
@@ -259,3 +262,63 @@ def test_a_killed_and_restarted_ecu_still_reports_what_it_confirmed(tmp_path):
     restarted = json.loads((run / "ecu_stats_restart.json").read_text())
     assert restarted["nv_result"] == "ok"  # it read the image the killed one wrote
     assert restarted["dtcs"][dtc_text(TIMEOUT_DTC)] & dm.DEM_UDS_STATUS_CDTC
+
+
+@pytest.mark.xdist_group("udsbus-diag")
+def test_every_service_and_its_negative_responses_over_the_project_bus():
+    """udsoncan over can-isotp on the project's own bus (udsbus), against the ECU node: each service
+    the server offers, and the negative responses ISO 14229-1 gives for what it refuses."""
+    import udsoncan
+    from udsoncan.exceptions import NegativeResponseException
+
+    from firmware_py.dids import DID_VIN
+    from firmware_py.uds import UDS_DID_SNAPSHOT
+
+    def nrc(call) -> int:
+        with pytest.raises(NegativeResponseException) as info:
+            call()
+        return info.value.response.code
+
+    R = udsoncan.Response.Code
+    with Rig(interface="udsbus") as rig, dc.client(rig.tester) as c:
+        assert c.tester_present().positive
+        assert (
+            nrc(lambda: c.write_data_by_identifier(DID_VIN, "WDB1234561A000001"))
+            == R.ServiceNotSupportedInActiveSession
+        )
+        assert nrc(lambda: c.unlock_security_access(1)) == R.ServiceNotSupportedInActiveSession
+        c.config["data_identifiers"][0x1234] = ">H"  # udsoncan asks a codec of every identifier it sends
+        assert nrc(lambda: c.read_data_by_identifier(0x1234)) == R.RequestOutOfRange
+        assert c.change_session(3).positive
+        assert nrc(lambda: c.write_data_by_identifier(DID_VIN, "WDB1234561A000001")) == R.SecurityAccessDenied
+        good = c.config["security_algo"]
+        c.config["security_algo"] = lambda level, seed, params=None: bytes(4)
+        assert nrc(lambda: c.unlock_security_access(1)) == R.InvalidKey
+        c.config["security_algo"] = good
+        assert c.unlock_security_access(1).positive
+        c.write_data_by_identifier(DID_VIN, "WDB1234561A000001")
+        assert c.read_data_by_identifier_first(DID_VIN) == "WDB1234561A000001"
+        assert nrc(lambda: c.start_routine(0x0201)) == R.RequestOutOfRange  # no routine yet
+        assert c.control_dtc_setting(udsoncan.services.ControlDTCSetting.SettingType.off).positive
+        rig.gap(50)  # a timeout while DTC setting is off: not recorded
+        assert confirmed(c) == []
+        assert c.control_dtc_setting(udsoncan.services.ControlDTCSetting.SettingType.on).positive
+        rig.gap(50)
+        assert confirmed(c) == [TIMEOUT_DTC]
+        assert c.get_number_of_dtc_by_status_mask(dm.DEM_UDS_STATUS_CDTC).service_data.dtc_count == 1
+        supported = c.get_supported_dtc().service_data.dtcs
+        assert [d.id for d in supported] == [cfg.dtc for cfg in dm.DEM_EVENTS]
+        snap = c.get_dtc_snapshot_by_dtc_number(TIMEOUT_DTC, record_number=0x01).service_data.dtcs[0]
+        assert snap.snapshots[0].did == UDS_DID_SNAPSHOT
+        assert (
+            nrc(lambda: c.get_dtc_snapshot_by_dtc_number(0x123456, record_number=0x01)) == R.RequestOutOfRange
+        )
+        ext = c.get_dtc_extended_data_by_dtc_number(TIMEOUT_DTC, record_number=dm.DEM_EXT_AGEING, data_size=1)
+        assert ext.service_data.dtcs[0].extended_data[0].raw_data == bytes([0])
+        assert nrc(lambda: c.ecu_reset(0x02)) == R.SubFunctionNotSupported  # key off/on is not offered
+        c.clear_dtc(0xFFFFFF)
+        assert confirmed(c) == []
+        assert c.change_session(1).positive
+        assert nrc(lambda: c.control_dtc_setting(udsoncan.services.ControlDTCSetting.SettingType.off)) == (
+            R.ServiceNotSupportedInActiveSession
+        )
