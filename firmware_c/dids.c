@@ -34,19 +34,6 @@ int32_t did_size(uint16_t did)
     return size;
 }
 
-static uint32_t put_u16(uint8_t *out, uint32_t pos, uint16_t x)
-{
-    out[pos] = (uint8_t)((x >> 8u) & 0xFFu);
-    out[pos + 1u] = (uint8_t)(x & 0xFFu);
-    return pos + 2u;
-}
-
-static uint32_t put_u32(uint8_t *out, uint32_t pos, uint32_t x)
-{
-    pos = put_u16(out, pos, (uint16_t)((x >> 16u) & 0xFFFFu));
-    return put_u16(out, pos, (uint16_t)(x & 0xFFFFu));
-}
-
 void dids_reset(dids_state_t *dids)
 {
     uint32_t i;
@@ -82,12 +69,12 @@ static int32_t dids_read(void *ctx, uint16_t did, uint8_t session, uint8_t *out,
             out[k] = c->dids->vin[k];
         }
     } else if (did == DID_CALIBRATION) {
-        pos = put_u32(out, pos, ecu->cal->cal_id);
-        pos = put_u32(out, pos, ecu->cal->crc);
-        (void)put_u16(out, pos, ecu->cal->format_version);
+        pos = uds_put_u32(out, pos, ecu->cal->cal_id);
+        pos = uds_put_u32(out, pos, ecu->cal->crc);
+        (void)uds_put_u16(out, pos, ecu->cal->format_version);
     } else if (did == DID_CURRENTS) {
         for (k = 0u; k < 4u; k++) {
-            pos = put_u16(out, pos, ecu->current_ma[k]);
+            pos = uds_put_u16(out, pos, ecu->current_ma[k]);
         }
     } else if (did == DID_STATES) {
         out[0] = ecu->state;
@@ -96,38 +83,38 @@ static int32_t dids_read(void *ctx, uint16_t did, uint8_t session, uint8_t *out,
         out[3] = est_control_mode(&ecu->est);
         out[4] = ecu->chassis_rx.valid;
     } else if (did == DID_SENSOR_COUNTERS) {
-        pos = put_u16(out, pos, ecu->crc_err_count);
-        pos = put_u16(out, pos, ecu->counter_err_count);
-        pos = put_u16(out, pos, ecu->timeout_count);
-        pos = put_u16(out, pos, ecu->length_err_count);
-        pos = put_u16(out, pos, ecu->lost_frame_count);
-        pos = put_u16(out, pos, ecu->stale_count);
-        (void)put_u16(out, pos, ecu->range_err_count);
+        pos = uds_put_u16(out, pos, ecu->crc_err_count);
+        pos = uds_put_u16(out, pos, ecu->counter_err_count);
+        pos = uds_put_u16(out, pos, ecu->timeout_count);
+        pos = uds_put_u16(out, pos, ecu->length_err_count);
+        pos = uds_put_u16(out, pos, ecu->lost_frame_count);
+        pos = uds_put_u16(out, pos, ecu->stale_count);
+        (void)uds_put_u16(out, pos, ecu->range_err_count);
     } else if (did == DID_VELOCITIES) {
         for (k = 0u; k < 4u; k++) {
-            pos = put_u16(out, pos, (uint16_t)ecu->body_vel_raw[k]);
+            pos = uds_put_u16(out, pos, (uint16_t)ecu->body_vel_raw[k]);
         }
         for (k = 0u; k < 4u; k++) {
-            pos = put_u16(out, pos, (uint16_t)ecu->wheel_vel_raw[k]);
+            pos = uds_put_u16(out, pos, (uint16_t)ecu->wheel_vel_raw[k]);
         }
     } else if (did == DID_FORCES) {
         for (k = 0u; k < 4u; k++) {
-            pos = put_u32(out, pos, (uint32_t)ecu->desired_force_mn[k]);
+            pos = uds_put_u32(out, pos, (uint32_t)ecu->desired_force_mn[k]);
         }
     } else if (did == DID_CHASSIS_COUNTERS) {
-        pos = put_u16(out, pos, ecu->chassis_rx.length_err_count);
-        pos = put_u16(out, pos, ecu->chassis_rx.crc_err_count);
-        pos = put_u16(out, pos, ecu->chassis_rx.counter_err_count);
-        pos = put_u16(out, pos, ecu->chassis_rx.lost_frame_count);
-        (void)put_u16(out, pos, ecu->chassis_rx.timeout_count);
+        pos = uds_put_u16(out, pos, ecu->chassis_rx.length_err_count);
+        pos = uds_put_u16(out, pos, ecu->chassis_rx.crc_err_count);
+        pos = uds_put_u16(out, pos, ecu->chassis_rx.counter_err_count);
+        pos = uds_put_u16(out, pos, ecu->chassis_rx.lost_frame_count);
+        (void)uds_put_u16(out, pos, ecu->chassis_rx.timeout_count);
     } else { /* DID_CHASSIS_VALUES */
-        pos = put_u16(out, pos, ecu->chassis_rx.speed_raw);
-        pos = put_u16(out, pos, (uint16_t)ecu->chassis_rx.ax_raw);
-        pos = put_u16(out, pos, (uint16_t)ecu->chassis_rx.ay_raw);
-        pos = put_u16(out, pos, (uint16_t)ecu->chassis_rx.yaw_rate_raw);
-        pos = put_u16(out, pos, (uint16_t)ecu->chassis_rx.steer_angle_raw);
-        pos = put_u16(out, pos, (uint16_t)ecu->chassis_rx.steer_rate_raw);
-        pos = put_u16(out, pos, ecu->chassis_rx.brake_pressure_raw);
+        pos = uds_put_u16(out, pos, ecu->chassis_rx.speed_raw);
+        pos = uds_put_u16(out, pos, (uint16_t)ecu->chassis_rx.ax_raw);
+        pos = uds_put_u16(out, pos, (uint16_t)ecu->chassis_rx.ay_raw);
+        pos = uds_put_u16(out, pos, (uint16_t)ecu->chassis_rx.yaw_rate_raw);
+        pos = uds_put_u16(out, pos, (uint16_t)ecu->chassis_rx.steer_angle_raw);
+        pos = uds_put_u16(out, pos, (uint16_t)ecu->chassis_rx.steer_rate_raw);
+        pos = uds_put_u16(out, pos, ecu->chassis_rx.brake_pressure_raw);
         out[pos] = ecu->chassis_rx.brake_switch;
         out[pos + 1u] = ecu->chassis_rx.throttle_raw;
     }

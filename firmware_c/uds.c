@@ -291,11 +291,17 @@ static int32_t routine(const uds_app_t *app, const uint8_t *req, uint32_t n, uin
     return (int32_t)(4u + written);
 }
 
-static uint32_t put_u16(uint8_t *out, uint32_t pos, uint16_t x)
+uint32_t uds_put_u16(uint8_t *out, uint32_t pos, uint16_t x)
 {
     out[pos] = (uint8_t)((x >> 8u) & 0xFFu);
     out[pos + 1u] = (uint8_t)(x & 0xFFu);
     return pos + 2u;
+}
+
+uint32_t uds_put_u32(uint8_t *out, uint32_t pos, uint32_t x)
+{
+    pos = uds_put_u16(out, pos, (uint16_t)((x >> 16u) & 0xFFFFu));
+    return uds_put_u16(out, pos, (uint16_t)(x & 0xFFFFu));
 }
 
 static uint32_t put_dtc(uint8_t *out, uint32_t pos, const dem_state_t *dem, uint8_t event)
@@ -311,19 +317,19 @@ static uint32_t put_dtc(uint8_t *out, uint32_t pos, const dem_state_t *dem, uint
 static uint32_t put_snapshot(uint8_t *out, uint32_t pos, const dem_snapshot_t *snap)
 {
     uint32_t c;
-    pos = put_u16(out, pos, (uint16_t)((snap->tick >> 16u) & 0xFFFFu));
-    pos = put_u16(out, pos, (uint16_t)(snap->tick & 0xFFFFu));
+    pos = uds_put_u16(out, pos, (uint16_t)((snap->tick >> 16u) & 0xFFFFu));
+    pos = uds_put_u16(out, pos, (uint16_t)(snap->tick & 0xFFFFu));
     for (c = 0u; c < 4u; c++) {
-        pos = put_u16(out, pos, snap->current_ma[c]);
+        pos = uds_put_u16(out, pos, snap->current_ma[c]);
     }
     for (c = 0u; c < 4u; c++) {
-        pos = put_u16(out, pos, (uint16_t)snap->body_vel_raw[c]);
+        pos = uds_put_u16(out, pos, (uint16_t)snap->body_vel_raw[c]);
     }
     for (c = 0u; c < 4u; c++) {
-        pos = put_u16(out, pos, (uint16_t)snap->wheel_vel_raw[c]);
+        pos = uds_put_u16(out, pos, (uint16_t)snap->wheel_vel_raw[c]);
     }
-    pos = put_u16(out, pos, snap->speed_raw);
-    pos = put_u16(out, pos, (uint16_t)snap->ay_raw);
+    pos = uds_put_u16(out, pos, snap->speed_raw);
+    pos = uds_put_u16(out, pos, (uint16_t)snap->ay_raw);
     out[pos] = snap->state;
     out[pos + 1u] = snap->control_mode;
     return pos + 2u;
@@ -350,7 +356,7 @@ static int32_t read_dtc(const dem_state_t *dem, const uint8_t *req, uint32_t n, 
         mask = req[2];
         if (sub == UDS_DTC_NUMBER_BY_MASK) {
             resp[3] = UDS_DTC_FORMAT_ISO14229;
-            return (int32_t)put_u16(resp, 4u, (uint16_t)dem_count_by_mask(dem, mask));
+            return (int32_t)uds_put_u16(resp, 4u, (uint16_t)dem_count_by_mask(dem, mask));
         }
         pos = 3u;
         event = dem_next_by_mask(dem, mask, 0u);
@@ -399,7 +405,7 @@ static int32_t read_dtc(const dem_state_t *dem, const uint8_t *req, uint32_t n, 
         }
         resp[pos] = DEM_SNAPSHOT_RECORD;
         resp[pos + 1u] = 1u;
-        pos = put_u16(resp, pos + 2u, (uint16_t)UDS_DID_SNAPSHOT);
+        pos = uds_put_u16(resp, pos + 2u, (uint16_t)UDS_DID_SNAPSHOT);
         return (int32_t)put_snapshot(resp, pos, snap);
     }
     if ((record != DEM_EXT_OCCURRENCE) && (record != DEM_EXT_AGEING) && (record != DEM_EXT_FDC)) {

@@ -121,6 +121,12 @@ typedef struct {
                        uint32_t room, uint32_t *written);
 } uds_app_t;
 
+/** @brief x big-endian at out[pos..pos+2) (ISO 14229-1's data records); the next position. */
+uint32_t uds_put_u16(uint8_t *out, uint32_t pos, uint16_t x);
+
+/** @brief x big-endian at out[pos..pos+4); the next position. */
+uint32_t uds_put_u32(uint8_t *out, uint32_t pos, uint32_t x);
+
 /** @brief Security access level 1's key of seed (the tester computes the same). */
 uint32_t uds_key_of_seed(uint32_t seed);
 

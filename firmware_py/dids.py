@@ -31,7 +31,7 @@ Integer-only, no I/O.
 from __future__ import annotations
 
 from firmware_py.estimator import est_control_mode
-from firmware_py.uds import UDS_APP_NOT_SUPPORTED, UDS_NRC_OK, UdsApp
+from firmware_py.uds import UDS_APP_NOT_SUPPORTED, UDS_NRC_OK, UdsApp, uds_put_u16, uds_put_u32
 from firmware_py.version import ECU_FW_MAJOR, ECU_FW_MINOR, ECU_FW_PATCH
 
 DID_ACTIVE_SESSION = 0xF186
@@ -77,17 +77,6 @@ def did_size(did: int) -> int:
     return UDS_APP_NOT_SUPPORTED
 
 
-def _u16(out, pos: int, x: int) -> int:
-    out[pos] = (x >> 8) & 0xFF
-    out[pos + 1] = x & 0xFF
-    return pos + 2
-
-
-def _u32(out, pos: int, x: int) -> int:
-    pos = _u16(out, pos, (x >> 16) & 0xFFFF)
-    return _u16(out, pos, x & 0xFFFF)
-
-
 class DidsState:
     """What the identifiers keep of their own (``dids_state_t``)."""
 
@@ -127,13 +116,13 @@ def dids_read(dids: DidsState, ecu, did: int, session: int, out, pos: int, room:
             out[pos + i] = dids.vin[i]
             i += 1
     elif did == DID_CALIBRATION:
-        pos = _u32(out, pos, ecu.cal.cal_id)
-        pos = _u32(out, pos, ecu.cal.crc)
-        _u16(out, pos, ecu.cal.format_version)
+        pos = uds_put_u32(out, pos, ecu.cal.cal_id)
+        pos = uds_put_u32(out, pos, ecu.cal.crc)
+        uds_put_u16(out, pos, ecu.cal.format_version)
     elif did == DID_CURRENTS:
         c = 0
         while c < 4:
-            pos = _u16(out, pos, ecu.current_ma[c])
+            pos = uds_put_u16(out, pos, ecu.current_ma[c])
             c += 1
     elif did == DID_STATES:
         out[pos] = ecu.state
@@ -142,43 +131,43 @@ def dids_read(dids: DidsState, ecu, did: int, session: int, out, pos: int, room:
         out[pos + 3] = est_control_mode(ecu.est)
         out[pos + 4] = ecu.chassis_rx.valid
     elif did == DID_SENSOR_COUNTERS:
-        pos = _u16(out, pos, ecu.crc_err_count)
-        pos = _u16(out, pos, ecu.counter_err_count)
-        pos = _u16(out, pos, ecu.timeout_count)
-        pos = _u16(out, pos, ecu.length_err_count)
-        pos = _u16(out, pos, ecu.lost_frame_count)
-        pos = _u16(out, pos, ecu.stale_count)
-        _u16(out, pos, ecu.range_err_count)
+        pos = uds_put_u16(out, pos, ecu.crc_err_count)
+        pos = uds_put_u16(out, pos, ecu.counter_err_count)
+        pos = uds_put_u16(out, pos, ecu.timeout_count)
+        pos = uds_put_u16(out, pos, ecu.length_err_count)
+        pos = uds_put_u16(out, pos, ecu.lost_frame_count)
+        pos = uds_put_u16(out, pos, ecu.stale_count)
+        uds_put_u16(out, pos, ecu.range_err_count)
     elif did == DID_VELOCITIES:
         c = 0
         while c < 4:
-            pos = _u16(out, pos, ecu.body_vel_raw[c] & 0xFFFF)
+            pos = uds_put_u16(out, pos, ecu.body_vel_raw[c] & 0xFFFF)
             c += 1
         c = 0
         while c < 4:
-            pos = _u16(out, pos, ecu.wheel_vel_raw[c] & 0xFFFF)
+            pos = uds_put_u16(out, pos, ecu.wheel_vel_raw[c] & 0xFFFF)
             c += 1
     elif did == DID_FORCES:
         c = 0
         while c < 4:
-            pos = _u32(out, pos, ecu.desired_force_mn[c] & 0xFFFFFFFF)
+            pos = uds_put_u32(out, pos, ecu.desired_force_mn[c] & 0xFFFFFFFF)
             c += 1
     elif did == DID_CHASSIS_COUNTERS:
         rx = ecu.chassis_rx
-        pos = _u16(out, pos, rx.length_err_count)
-        pos = _u16(out, pos, rx.crc_err_count)
-        pos = _u16(out, pos, rx.counter_err_count)
-        pos = _u16(out, pos, rx.lost_frame_count)
-        _u16(out, pos, rx.timeout_count)
+        pos = uds_put_u16(out, pos, rx.length_err_count)
+        pos = uds_put_u16(out, pos, rx.crc_err_count)
+        pos = uds_put_u16(out, pos, rx.counter_err_count)
+        pos = uds_put_u16(out, pos, rx.lost_frame_count)
+        uds_put_u16(out, pos, rx.timeout_count)
     else:  # DID_CHASSIS_VALUES
         rx = ecu.chassis_rx
-        pos = _u16(out, pos, rx.speed_raw)
-        pos = _u16(out, pos, rx.ax_raw & 0xFFFF)
-        pos = _u16(out, pos, rx.ay_raw & 0xFFFF)
-        pos = _u16(out, pos, rx.yaw_rate_raw & 0xFFFF)
-        pos = _u16(out, pos, rx.steer_angle_raw & 0xFFFF)
-        pos = _u16(out, pos, rx.steer_rate_raw & 0xFFFF)
-        pos = _u16(out, pos, rx.brake_pressure_raw)
+        pos = uds_put_u16(out, pos, rx.speed_raw)
+        pos = uds_put_u16(out, pos, rx.ax_raw & 0xFFFF)
+        pos = uds_put_u16(out, pos, rx.ay_raw & 0xFFFF)
+        pos = uds_put_u16(out, pos, rx.yaw_rate_raw & 0xFFFF)
+        pos = uds_put_u16(out, pos, rx.steer_angle_raw & 0xFFFF)
+        pos = uds_put_u16(out, pos, rx.steer_rate_raw & 0xFFFF)
+        pos = uds_put_u16(out, pos, rx.brake_pressure_raw)
         out[pos] = rx.brake_switch
         out[pos + 1] = rx.throttle_raw
     return size

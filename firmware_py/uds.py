@@ -457,10 +457,18 @@ def _routine(srv: UdsServer, app, req, n: int, resp, room: int) -> int:
     return 4 + written
 
 
-def _put_u16(out, pos: int, x: int) -> int:
+def uds_put_u16(out, pos: int, x: int) -> int:
+    """``x`` (16 bits) big-endian at ``out[pos:]``, as ISO 14229-1's data records are; the next
+    position. The identifiers' writer too (``firmware_py/dids.py``)."""
     out[pos] = (x >> 8) & 0xFF
     out[pos + 1] = x & 0xFF
     return pos + 2
+
+
+def uds_put_u32(out, pos: int, x: int) -> int:
+    """``x`` (32 bits) big-endian at ``out[pos:]``; the next position."""
+    pos = uds_put_u16(out, pos, (x >> 16) & 0xFFFF)
+    return uds_put_u16(out, pos, x & 0xFFFF)
 
 
 def _put_dtc(out, pos: int, dem, event: int) -> int:
@@ -475,22 +483,22 @@ def _put_dtc(out, pos: int, dem, event: int) -> int:
 
 def _put_snapshot(out, pos: int, snap) -> int:
     """The freeze frame big-endian (``UDS_SNAPSHOT_SIZE`` bytes, the module docstring's order)."""
-    pos = _put_u16(out, pos, (snap.tick >> 16) & 0xFFFF)
-    pos = _put_u16(out, pos, snap.tick & 0xFFFF)
+    pos = uds_put_u16(out, pos, (snap.tick >> 16) & 0xFFFF)
+    pos = uds_put_u16(out, pos, snap.tick & 0xFFFF)
     c = 0
     while c < 4:
-        pos = _put_u16(out, pos, snap.current_ma[c])
+        pos = uds_put_u16(out, pos, snap.current_ma[c])
         c += 1
     c = 0
     while c < 4:
-        pos = _put_u16(out, pos, snap.body_vel_raw[c] & 0xFFFF)
+        pos = uds_put_u16(out, pos, snap.body_vel_raw[c] & 0xFFFF)
         c += 1
     c = 0
     while c < 4:
-        pos = _put_u16(out, pos, snap.wheel_vel_raw[c] & 0xFFFF)
+        pos = uds_put_u16(out, pos, snap.wheel_vel_raw[c] & 0xFFFF)
         c += 1
-    pos = _put_u16(out, pos, snap.speed_raw)
-    pos = _put_u16(out, pos, snap.ay_raw & 0xFFFF)
+    pos = uds_put_u16(out, pos, snap.speed_raw)
+    pos = uds_put_u16(out, pos, snap.ay_raw & 0xFFFF)
     out[pos] = snap.state
     out[pos + 1] = snap.control_mode
     return pos + 2
@@ -514,7 +522,7 @@ def _read_dtc(dem, req, n: int, resp, room: int) -> int:
         mask = req[2]
         if sub == UDS_DTC_NUMBER_BY_MASK:
             resp[3] = UDS_DTC_FORMAT_ISO14229
-            return _put_u16(resp, 4, dem_count_by_mask(dem, mask))
+            return uds_put_u16(resp, 4, dem_count_by_mask(dem, mask))
         pos = 3
         event = dem_next_by_mask(dem, mask, 0)
         while event < DEM_NUM_EVENTS:
@@ -551,7 +559,7 @@ def _read_dtc(dem, req, n: int, resp, room: int) -> int:
             return -UDS_NRC_RESPONSE_TOO_LONG
         resp[pos] = DEM_SNAPSHOT_RECORD
         resp[pos + 1] = 1  # DTCSnapshotRecordNumberOfIdentifiers
-        pos = _put_u16(resp, pos + 2, UDS_DID_SNAPSHOT)
+        pos = uds_put_u16(resp, pos + 2, UDS_DID_SNAPSHOT)
         return _put_snapshot(resp, pos, snap)
     if record != DEM_EXT_OCCURRENCE and record != DEM_EXT_AGEING and record != DEM_EXT_FDC:
         if record != UDS_RECORD_ALL:
