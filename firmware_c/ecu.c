@@ -107,6 +107,53 @@ fw_status_t ecu_init(ecu_state_t *state, const ecu_cal_t *cal)
     return FW_OK;
 }
 
+fw_status_t ecu_calibrate(ecu_state_t *state, const ecu_cal_t *cal)
+{
+    skyhook_instance_i32 skyhook;
+    current_gen_instance_i32 current_gen;
+    int32_t rc;
+    if (state == NULL || cal == NULL) {
+        return FW_E_NULL_POINTER;
+    }
+    if (state->cal == NULL) {
+        return FW_E_NOT_INITIALISED;
+    }
+    rc = ecu_cal_check_layout(cal);
+    if (rc != FW_OK) {
+        return (fw_status_t)rc;
+    }
+    if (cal->max_velocity != state->cal->max_velocity || cal->max_curves != state->cal->max_curves) {
+        return FW_E_CAL_LAYOUT;
+    }
+    if (cal->sensing != state->cal->sensing) {
+        return FW_E_CALIBRATION;
+    }
+    skyhook.gain_rel_mn_per_lsb = 0;
+    skyhook.gain_abs_mn_per_lsb = 0;
+    if (skyhook_init_i32(&skyhook, cal->skyhook_gain_rel_mn_per_lsb, cal->skyhook_gain_abs_mn_per_lsb) !=
+        SKYHOOK_OK) {
+        return FW_E_CALIBRATION;
+    }
+    current_gen.num_velocity = 0u;
+    current_gen.num_curves = 0u;
+    current_gen.p_velocity_raw = NULL;
+    current_gen.p_current_ma = NULL;
+    current_gen.p_force_mn = NULL;
+    current_gen.blend_velocity_raw = 0u;
+    if (current_gen_init_i32(&current_gen, cal->num_velocity, cal->num_curves, cal->velocity_raw, cal->current_ma,
+                             cal->force_mn, cal->blend_velocity_raw) != CURRENT_GEN_INIT_OK) {
+        return FW_E_CALIBRATION;
+    }
+    if (!body_control_cal_ok(cal)) {
+        return FW_E_CALIBRATION;
+    }
+    state->skyhook = skyhook;
+    state->current_gen = current_gen;
+    state->body_control.cal = cal;
+    state->cal = cal;
+    return FW_OK;
+}
+
 /** Python _check_e2e: this tick's E2E check of one message (data or NULL), its errors
  *  counted (uint16_t, saturating). Returns ECU_RX_NO_FRAME, _CRC, _COUNTER, _INITIAL or
  *  _VALID; data has the configured length (checked by the caller). */

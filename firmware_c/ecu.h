@@ -71,6 +71,20 @@ fw_status_t ecu_reset(ecu_state_t *state);
 fw_status_t ecu_init(ecu_state_t *state, const ecu_cal_t *cal);
 
 /**
+ * @brief Run on the block cal from the next ecu_step on, keeping the run's state: a live
+ *        calibration (XCP's working page, or back to the reference page; Python ecu_calibrate).
+ *
+ * Checked as ecu_init checks a block but for its CRC (ecu_cal_check_layout), the running
+ * block's maxima and sensing, the skyhook's gains and the current generator's tables on scratch
+ * instances, body control's fields; then the skyhook's gains and the current generator's tables
+ * are cal's and state->cal is cal. The estimator's filters keep the coefficients ecu_init set up.
+ * The block must outlive its use (a RAM page is read every tick).
+ * @return FW_OK; FW_E_CAL_VERSION, FW_E_CAL_LAYOUT or FW_E_CALIBRATION with the state unchanged;
+ *         FW_E_NOT_INITIALISED (no ecu_init), FW_E_NULL_POINTER.
+ */
+fw_status_t ecu_calibrate(ecu_state_t *state, const ecu_cal_t *cal);
+
+/**
  * @brief Run one 1 ms tick.
  *
  * Scaling and overflow: velocities int16_t raw (500 um/s), forces int32_t mN, currents

@@ -21,7 +21,7 @@ uint32_t crc_calculate_crc32(const uint8_t *data, uint32_t offset, uint32_t leng
     return crc ^ CRC32_XOR_VALUE;
 }
 
-int32_t ecu_cal_check(const ecu_cal_t *cal)
+int32_t ecu_cal_check_layout(const ecu_cal_t *cal)
 {
     if (cal == NULL) {
         return FW_E_NULL_POINTER;
@@ -32,6 +32,15 @@ int32_t ecu_cal_check(const ecu_cal_t *cal)
     if (cal->max_velocity != ECU_CAL_MAX_VELOCITY || cal->max_curves != ECU_CAL_MAX_CURVES ||
         cal->num_velocity > ECU_CAL_MAX_VELOCITY || cal->num_curves > ECU_CAL_MAX_CURVES) {
         return FW_E_CAL_LAYOUT;
+    }
+    return FW_OK;
+}
+
+int32_t ecu_cal_check(const ecu_cal_t *cal)
+{
+    int32_t rc = ecu_cal_check_layout(cal);
+    if (rc != FW_OK) {
+        return rc;
     }
     if (crc_calculate_crc32((const uint8_t *)cal, 0u, (uint32_t)offsetof(ecu_cal_t, crc), 0u, true) != cal->crc) {
         return FW_E_CAL_CRC;

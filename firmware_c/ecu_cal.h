@@ -164,6 +164,12 @@ uint32_t crc_calculate_crc32(const uint8_t *data, uint32_t offset, uint32_t leng
  */
 int32_t ecu_cal_check(const ecu_cal_t *cal);
 
+/**
+ * @brief ecu_cal_check without the CRC: format version and layout (Python ecu_cal_check_layout),
+ *        for a page calibrated live (ecu_calibrate).
+ */
+int32_t ecu_cal_check_layout(const ecu_cal_t *cal);
+
 #ifdef __cplusplus
 }
 #endif

@@ -120,6 +120,7 @@ from firmware_py.biquad import BiquadCasdDf1InstQ31, BiquadCasDf132x64InsQ31
 from firmware_py.body_control import (
     BC_OK,
     BodyControlState,
+    body_control_cal_ok,
     body_control_force_i32,
     body_control_init,
     body_control_reset,
@@ -151,7 +152,13 @@ from firmware_py.e2e import (
     e2e_p02_protect,
     e2e_p02_protect_reset,
 )
-from firmware_py.ecu_cal import ECU_SENSING_PRODUCTION, EcuCal, ecu_cal_check
+from firmware_py.ecu_cal import (
+    ECU_INIT_E_CAL_LAYOUT,
+    ECU_SENSING_PRODUCTION,
+    EcuCal,
+    ecu_cal_check,
+    ecu_cal_check_layout,
+)
 from firmware_py.estimator import (
     EST_HEIGHT_SHIFT,
     EST_INIT_OK,
@@ -472,6 +479,67 @@ def ecu_init(cal: EcuCal) -> EcuState:
         raise EcuCalibrationError(ECU_INIT_E_CALIBRATION, f"body_control_init refused the block (code {rc})")
     ecu_reset(state)
     return state
+
+
+def ecu_calibrate(state: EcuState, cal: EcuCal) -> int:
+    """Run on the block ``cal`` from the next ``ecu_step`` on, keeping everything the run has built
+    (states, counters, filters): a live calibration (XCP's working page, or back to the
+    reference page). C: ``ecu_calibrate(&state, &cal)``. Returns 0, or the refusal's code with
+    the state unchanged.
+
+    ``cal`` is checked as :func:`ecu_init` checks a block, but for its CRC (a page edited live
+    keeps the identifier and CRC of the block it was copied from): format version and layout
+    (:func:`ecu_cal_check_layout`), the running block's maxima (the current generator's tables
+    have their sizes; ``ECU_INIT_E_CAL_LAYOUT``) and its sensing (the sensor frame;
+    ``ECU_INIT_E_CALIBRATION``), the skyhook's gains and the current generator's tables by their
+    init functions on scratch instances, and body control's fields (``ECU_INIT_E_CALIBRATION``).
+    Then the skyhook's gains and the current generator's tables are the block's, body control
+    and every later read of calibration (``state.cal``) go to it. The estimator's filters keep
+    the coefficients :func:`ecu_init` set up (their states would not survive a change of them):
+    a change of the block's filter coefficients takes effect at the next ``ecu_init``; its
+    monitors' thresholds, read from ``state.cal``, at once.
+
+    Scaling and overflow: as :func:`ecu_init`'s checks; no arithmetic.
+    """
+    rc = ecu_cal_check_layout(cal)
+    if rc != 0:
+        return rc
+    running = state.cal
+    if cal.max_velocity != running.max_velocity or cal.max_curves != running.max_curves:
+        return ECU_INIT_E_CAL_LAYOUT
+    if cal.sensing != running.sensing:
+        return ECU_INIT_E_CALIBRATION
+    skyhook = SkyhookInstanceI32()
+    if (
+        skyhook_init_i32(skyhook, cal.skyhook_gain_rel_mn_per_lsb, cal.skyhook_gain_abs_mn_per_lsb)
+        != SKYHOOK_OK
+    ):
+        return ECU_INIT_E_CALIBRATION
+    current_gen = CurrentGenInstanceI32()
+    rc = current_gen_init_i32(
+        current_gen,
+        cal.num_velocity,
+        cal.num_curves,
+        cal.velocity_raw,
+        cal.current_ma,
+        cal.force_mn,
+        cal.blend_velocity_raw,
+    )
+    if rc != CURRENT_GEN_INIT_OK:
+        return ECU_INIT_E_CALIBRATION
+    if not body_control_cal_ok(cal):
+        return ECU_INIT_E_CALIBRATION
+    state.skyhook.gain_rel_mn_per_lsb = skyhook.gain_rel_mn_per_lsb
+    state.skyhook.gain_abs_mn_per_lsb = skyhook.gain_abs_mn_per_lsb
+    state.current_gen.num_velocity = current_gen.num_velocity
+    state.current_gen.num_curves = current_gen.num_curves
+    state.current_gen.p_velocity_raw = current_gen.p_velocity_raw
+    state.current_gen.p_current_ma = current_gen.p_current_ma
+    state.current_gen.p_force_mn = current_gen.p_force_mn
+    state.current_gen.blend_velocity_raw = current_gen.blend_velocity_raw
+    state.body_control.cal = cal
+    state.cal = cal
+    return 0
 
 
 def _check_e2e(state: EcuState, config: E2eP02Config, check: E2eP02CheckState, data) -> int:

@@ -446,16 +446,29 @@ def ecu_cal_layout_ok(cal: EcuCal, max_velocity: int, max_curves: int) -> bool:
     return len(cal.force_mn) == cal.num_curves
 
 
+def ecu_cal_check_layout(cal: EcuCal) -> int:
+    """0 when the block's format version and layout are this firmware's (at most
+    ``ECU_CAL_LIMIT_*``), else the ``ECU_INIT_E_CAL_*`` refusal: :func:`ecu_cal_check` without
+    the CRC (a live calibration's page, ``ecu_calibrate``).
+
+    Scaling and overflow: comparisons only.
+    """
+    if cal.format_version != ECU_CAL_FORMAT_VERSION:
+        return ECU_INIT_E_CAL_VERSION
+    if not ecu_cal_layout_ok(cal, ECU_CAL_LIMIT_VELOCITY, ECU_CAL_LIMIT_CURVES):
+        return ECU_INIT_E_CAL_LAYOUT
+    return 0
+
+
 def ecu_cal_check(cal: EcuCal) -> int:
     """0 when ``ecu_init`` may use the block, else its ``ECU_INIT_E_CAL_*`` refusal, checked
     in this order: format version, layout (at most ``ECU_CAL_LIMIT_*``), CRC.
 
     Scaling and overflow: as :func:`ecu_cal_image` and :func:`crc_calculate_crc32`.
     """
-    if cal.format_version != ECU_CAL_FORMAT_VERSION:
-        return ECU_INIT_E_CAL_VERSION
-    if not ecu_cal_layout_ok(cal, ECU_CAL_LIMIT_VELOCITY, ECU_CAL_LIMIT_CURVES):
-        return ECU_INIT_E_CAL_LAYOUT
+    rc = ecu_cal_check_layout(cal)
+    if rc != 0:
+        return rc
     if ecu_cal_crc(cal) != cal.crc:
         return ECU_INIT_E_CAL_CRC
     return 0

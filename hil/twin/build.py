@@ -464,7 +464,9 @@ def _signatures(state_t, trace_t, cg_t, sk_t, check_t, protect_t, config_t) -> d
     p = c.POINTER
     return {
         "ecu_init": ([p(state_t), c.c_void_p], c.c_int),
+        "ecu_calibrate": ([p(state_t), c.c_void_p], c.c_int),
         "ecu_cal_check": ([c.c_void_p], c.c_int32),
+        "ecu_cal_check_layout": ([c.c_void_p], c.c_int32),
         "crc_calculate_crc32": ([p(c.c_uint8), c.c_uint32, c.c_uint32, c.c_uint32, c.c_bool], c.c_uint32),
         "ecu_reset": ([p(state_t)], c.c_int),
         "est_travel_um": ([c.c_void_p, c.c_int32], c.c_int32),
@@ -762,6 +764,16 @@ class CTwin:
         if rc != 0:
             raise BuildError(f"ecu_init returned {rc}")
         return state
+
+    def ecu_calibrate(self, state, image: bytes) -> int:
+        """``ecu_calibrate`` on the block ``image`` (copied into a buffer the state keeps alive
+        while it may run on it: ``state.cal_buffer`` on success); the firmware's return code."""
+        buffer = (ctypes.c_uint32 * ((len(image) + 3) // 4))()
+        ctypes.memmove(buffer, bytes(image), len(image))
+        rc = self.lib.ecu_calibrate(ctypes.byref(state), ctypes.addressof(buffer))
+        if rc == 0:
+            state.cal_buffer = buffer
+        return rc
 
     def ecu_step(self, state, rx_frames) -> list:
         rx = frames_to_c(rx_frames)
