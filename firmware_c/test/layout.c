@@ -9,6 +9,7 @@
 #include "dids.h"
 #include "isotp.h"
 #include "uds.h"
+#include "xcp.h"
 
 #define TWIN_SIZEOF(type) const uint32_t twin_sizeof_##type = (uint32_t)sizeof(type)
 
@@ -44,3 +45,5 @@ TWIN_SIZEOF(dem_event_config_t);
 TWIN_SIZEOF(dem_snapshot_t);
 TWIN_SIZEOF(dem_entry_t);
 TWIN_SIZEOF(dem_state_t);
+TWIN_SIZEOF(xcp_config_t);
+TWIN_SIZEOF(xcp_slave_t);

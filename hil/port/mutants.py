@@ -605,7 +605,7 @@ def build_mutant(mutant: Mutant | None, work_dir: Path) -> Path:
     if mutant is not None:
         apply_mutant(mutant, src)
     lib = Path(work_dir) / LIB_NAME
-    sources = [*sorted(src.glob("*.c")), src / build_c.LAYOUT_SOURCE.relative_to(build_c.FIRMWARE_C_DIR)]
+    sources = build_c.host_sources(src)
     args = [*build_c.host_compile_flags(), "-I", str(src), "-o", str(lib), *(str(s) for s in sources)]
     build_c.run_zig_cc(args, Path(work_dir))
     return lib

@@ -63,6 +63,7 @@ def firmware_c_dir() -> Path:
 REPO_DIR = checkout_dir()
 FIRMWARE_C_DIR = firmware_c_dir()
 LAYOUT_SOURCE = FIRMWARE_C_DIR / "test" / "layout.c"
+XCP_TEST_APP_SOURCE = FIRMWARE_C_DIR / "test" / "xcp_test_app.c"  # the XCP slave's test application
 CALIBRATION_FILES = ("calibration.h", "calibration.c")
 CACHE_SUBDIR = "mr-suspension-hil"
 #: Firmware modules whose ``C_TYPES`` classes the ctypes structs are laid out from.
@@ -81,6 +82,7 @@ FIRMWARE_MODULES = (
     "uds",
     "dids",
     "dem",
+    "xcp",
 )
 ZIG = (sys.executable, "-m", "ziglang")
 ZIG_PACKAGE = "ziglang"
@@ -164,9 +166,14 @@ def firmware_sources(root: Path = FIRMWARE_C_DIR) -> list[Path]:
 
 
 def host_sources(root: Path = FIRMWARE_C_DIR) -> list[Path]:
-    """What the host library compiles: every firmware source and the layout probes."""
+    """What the host library compiles: every firmware source, the layout probes and the XCP
+    slave's test application."""
     root = Path(root)
-    return [*firmware_sources(root), root / LAYOUT_SOURCE.relative_to(FIRMWARE_C_DIR)]
+    return [
+        *firmware_sources(root),
+        root / LAYOUT_SOURCE.relative_to(FIRMWARE_C_DIR),
+        root / XCP_TEST_APP_SOURCE.relative_to(FIRMWARE_C_DIR),
+    ]
 
 
 def build_inputs(sources, root: Path = FIRMWARE_C_DIR) -> list[Path]:
@@ -596,6 +603,34 @@ def _dem_signatures(dem_t, snapshot_t) -> dict:
     }
 
 
+class XcpAppTable(ctypes.Structure):
+    """``xcp_app_t`` (``firmware_c/xcp.h``): filled by ``xcp_test_app_bind``; the functions are opaque here."""
+
+    _fields_ = [
+        ("ctx", ctypes.c_void_p),
+        *(
+            (name, ctypes.c_void_p)
+            for name in ("read", "write", "set_cal_page", "get_cal_page", "copy_cal_page", "get_id")
+        ),
+    ]
+
+
+def _xcp_signatures(slave_t, cfg_t) -> dict:
+    """``(argtypes, restype)`` of the XCP slave's functions (``xcp.h``) and of its test
+    application's (``firmware_c/test/xcp_test_app.h``, its state passed as a pointer)."""
+    c = ctypes
+    p = c.POINTER
+    u8p = p(c.c_uint8)
+    return {
+        "xcp_init": ([p(slave_t), p(cfg_t)], c.c_int32),
+        "xcp_rx_frame": ([p(slave_t), p(XcpAppTable), u8p, c.c_uint32], c.c_uint32),
+        "xcp_event": ([p(slave_t), p(XcpAppTable), c.c_uint16, c.c_uint32], None),
+        "xcp_tx_frame": ([p(slave_t), u8p], c.c_uint32),
+        "xcp_test_app_init": ([c.c_void_p], None),
+        "xcp_test_app_bind": ([p(XcpAppTable), c.c_void_p], None),
+    }
+
+
 #: Fixed-point helpers: ``name: (argtypes, restype)``.
 FIXED_POINT_SIGNATURES = {
     "ssat": ((ctypes.c_int64, ctypes.c_uint32), ctypes.c_int32),
@@ -652,6 +687,8 @@ LAYOUT_TYPES = (
     "dem_snapshot_t",
     "dem_entry_t",
     "dem_state_t",
+    "xcp_config_t",
+    "xcp_slave_t",
 )
 #: The calibration block of a library or ELF (calibration.c), in the ``.ecu_cal`` section.
 CAL_SYMBOL = "ECU_CAL"
@@ -719,6 +756,7 @@ class CTwin:
                 self.struct_types["dem_state_t"],
             )
         )
+        sigs.update(_xcp_signatures(self.struct_types["xcp_slave_t"], self.struct_types["xcp_config_t"]))
         for name, (argtypes, restype) in sigs.items():
             fn = getattr(self.lib, name)
             fn.argtypes = argtypes

@@ -39,9 +39,11 @@ from hil.twin.build import (
 PIL_DIR = FIRMWARE_C_DIR / "pil"
 HARNESS_SOURCE = PIL_DIR / "pil_harness.c"
 DEM_HARNESS_SOURCE = PIL_DIR / "pil_dem.c"  # the fault memory's entry points (tests/test_dem.py)
+XCP_HARNESS_SOURCE = PIL_DIR / "pil_xcp.c"  # the XCP slave's entry points (tests/test_xcp_twin.py)
+XCP_TEST_APP_SOURCE = FIRMWARE_C_DIR / "test" / "xcp_test_app.c"  # the application they plug in
 LINKER_SCRIPT = PIL_DIR / "cortex_m4.ld"
 #: What the Cortex-M4 image compiles beside the firmware's sources.
-PIL_SOURCES = (HARNESS_SOURCE, DEM_HARNESS_SOURCE)
+PIL_SOURCES = (HARNESS_SOURCE, DEM_HARNESS_SOURCE, XCP_HARNESS_SOURCE, XCP_TEST_APP_SOURCE)
 FLASH_BASE, FLASH_SIZE = 0x0000_0000, 1 << 20
 RAM_BASE, RAM_SIZE = 0x2000_0000, 128 << 10
 STOP_ADDRESS = FLASH_BASE + FLASH_SIZE - 0x100  # never code: a call returns here and stops
@@ -49,7 +51,7 @@ STACK_PAINT_BYTES = 8 << 10  # the top 8 KiB of RAM are painted to measure the s
 STACK_PAINT = 0xA5
 MAX_INSTRUCTIONS_PER_CALL = 5_000_000
 SECTIONS = (".text", ".rodata", ".ecu_cal", ".data", ".bss")
-HARNESS_PREFIXES = ("pil_", "Reset_Handler")
+HARNESS_PREFIXES = ("pil_", "Reset_Handler", "xcp_test_app")  # the last: the XCP slave's test application
 COMPILER_RT_PREFIXES = ("__", "compiler_rt.")
 
 PIL_CALLS = {
