@@ -52,7 +52,8 @@ class XcpTestApp(x.XcpApp):
         if where is None:
             return 0
         area, off = where
-        src = self.ram if area == "ram" else (self.working if self.xcp_page == PAGE_WORKING else self.reference)
+        page = self.working if self.xcp_page == PAGE_WORKING else self.reference
+        src = self.ram if area == "ram" else page
         out[pos : pos + n] = src[off : off + n]
         return 1
 

@@ -604,7 +604,7 @@ def _dem_signatures(dem_t, snapshot_t) -> dict:
 
 
 class XcpAppTable(ctypes.Structure):
-    """``xcp_app_t`` (``firmware_c/xcp.h``): filled by ``xcp_test_app_bind``; the functions are opaque here."""
+    """``xcp_app_t`` (``firmware_c/xcp.h``), filled by ``xcp_test_app_bind``; its functions opaque."""
 
     _fields_ = [
         ("ctx", ctypes.c_void_p),
