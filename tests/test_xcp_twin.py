@@ -18,7 +18,7 @@ import re
 import struct
 
 import pytest
-from xcp_app import CAL_BASE, CAL_SIZE, ID_ADDR, RAM_BASE, RAM_SIZE, XcpTestApp
+from xcp_app import CAL_BASE, CAL_SIZE, ID_ADDR, RAM_BASE, RAM_SIZE, AppState, HostSlave, PySlave, flat_state
 
 from firmware_py import xcp as x
 from hil.twin import build as build_c
@@ -30,18 +30,6 @@ CALLS = 400
 PIL_FRAME_MAX = 72  # firmware_c/pil/pil_xcp.c's PIL_XCP_FRAME_MAX
 _LOADED: dict = {}
 _DEFINE_RE = re.compile(r"^#define (XCP_[A-Z0-9_]+) \(?(-?0x[0-9A-Fa-f]+|-?\d+)u?\)?$", re.M)
-
-
-class AppState(ctypes.Structure):
-    """``xcp_test_app_t`` (``firmware_c/test/xcp_test_app.h``)."""
-
-    _fields_ = [
-        ("ram", ctypes.c_uint8 * RAM_SIZE),
-        ("working", ctypes.c_uint8 * CAL_SIZE),
-        ("reference", ctypes.c_uint8 * CAL_SIZE),
-        ("ecu_page", ctypes.c_uint8),
-        ("xcp_page", ctypes.c_uint8),
-    ]
 
 
 def test_the_header_mirrors_the_python_constants():
@@ -62,77 +50,6 @@ def test_the_c_structs_have_the_pythons_layout(c_build_dir):
     lib = build_c.load_host(c_build_dir)
     for name in ("xcp_slave_t", "xcp_config_t"):
         assert lib.sizeof(name) == ctypes.sizeof(build_c.ctypes_struct(name)), name
-
-
-def _flat(obj) -> dict:
-    out = {}
-    for name in x.XcpSlave.C_TYPES:
-        value = getattr(obj, name)
-        out[name] = list(value) if not isinstance(value, int) else value
-    return out
-
-
-class PySlave:
-    def __init__(self) -> None:
-        self.slave = x.XcpSlave()
-        self.app = XcpTestApp()
-        assert x.xcp_init(self.slave, x.XcpConfig(1)) == x.XCP_OK
-
-    def rx(self, data: bytes) -> int:
-        return x.xcp_rx_frame(self.slave, self.app, list(data), len(data))
-
-    def event(self, event: int, timestamp: int) -> None:
-        x.xcp_event(self.slave, self.app, event, timestamp)
-
-    def tx(self) -> bytes:
-        out = [0] * x.XCP_MAX_CTO
-        n = x.xcp_tx_frame(self.slave, out)
-        return bytes(out[:n])
-
-    def poke(self, offset: int, data: bytes) -> None:
-        self.app.ram[offset : offset + len(data)] = data
-
-    def fields(self) -> dict:
-        return _flat(self.slave) | self.app.fields()
-
-
-class HostSlave:
-    def __init__(self, lib: build_c.CTwin) -> None:
-        self.lib = lib.lib
-        self.slave = lib.struct_types["xcp_slave_t"]()
-        self.app = AppState()
-        self.table = build_c.XcpAppTable()
-        self.lib.xcp_test_app_init(ctypes.byref(self.app))
-        self.lib.xcp_test_app_bind(ctypes.byref(self.table), ctypes.byref(self.app))
-        cfg = lib.struct_types["xcp_config_t"](cal_segments=1)
-        assert self.lib.xcp_init(ctypes.byref(self.slave), ctypes.byref(cfg)) == x.XCP_OK
-
-    def rx(self, data: bytes) -> int:
-        buf = (ctypes.c_uint8 * max(len(data), 1)).from_buffer_copy(data or b"\0")
-        return self.lib.xcp_rx_frame(ctypes.byref(self.slave), ctypes.byref(self.table), buf, len(data))
-
-    def event(self, event: int, timestamp: int) -> None:
-        self.lib.xcp_event(ctypes.byref(self.slave), ctypes.byref(self.table), event, timestamp)
-
-    def tx(self) -> bytes:
-        out = (ctypes.c_uint8 * x.XCP_MAX_CTO)()
-        n = self.lib.xcp_tx_frame(ctypes.byref(self.slave), out)
-        return bytes(out[:n])
-
-    def poke(self, offset: int, data: bytes) -> None:
-        ctypes.memmove(ctypes.addressof(self.app.ram) + offset, data, len(data))
-
-    def fields(self) -> dict:
-        return _flat(self.slave) | app_fields(self.app)
-
-
-def app_fields(app: AppState) -> dict:
-    return {
-        "ram": bytes(app.ram),
-        "working": bytes(app.working),
-        "ecu_page": app.ecu_page,
-        "xcp_page": app.xcp_page,
-    }
 
 
 class PilSlave:
@@ -168,7 +85,7 @@ class PilSlave:
     def fields(self) -> dict:
         raw = self.target._read("pil_xcp_slave", ctypes.sizeof(self.slave_t))
         app = AppState.from_buffer_copy(self.target._read("pil_xcp_app", ctypes.sizeof(AppState)))
-        return _flat(self.slave_t.from_buffer_copy(raw)) | app_fields(app)
+        return flat_state(self.slave_t.from_buffer_copy(raw)) | AppState.fields(app)
 
 
 def load(name: str, build_dir):

@@ -11,7 +11,10 @@ tests plug into ``firmware_py/xcp.py`` in place of the ECU's memory map.
 
 from __future__ import annotations
 
+import ctypes
+
 from firmware_py import xcp as x
+from hil.twin import build as build_c
 
 RAM_BASE = 0x20000000
 RAM_SIZE = 4096
@@ -103,3 +106,86 @@ class XcpTestApp(x.XcpApp):
             "ecu_page": self.ecu_page,
             "xcp_page": self.xcp_page,
         }
+
+
+class AppState(ctypes.Structure):
+    """``xcp_test_app_t`` (``firmware_c/test/xcp_test_app.h``)."""
+
+    _fields_ = [
+        ("ram", ctypes.c_uint8 * RAM_SIZE),
+        ("working", ctypes.c_uint8 * CAL_SIZE),
+        ("reference", ctypes.c_uint8 * CAL_SIZE),
+        ("ecu_page", ctypes.c_uint8),
+        ("xcp_page", ctypes.c_uint8),
+    ]
+
+    def fields(self) -> dict:
+        return {
+            "ram": bytes(self.ram),
+            "working": bytes(self.working),
+            "ecu_page": self.ecu_page,
+            "xcp_page": self.xcp_page,
+        }
+
+
+def flat_state(obj) -> dict:
+    """The slave's state (Python or ctypes) as ``{field: int or list}``."""
+    out = {}
+    for name in x.XcpSlave.C_TYPES:
+        value = getattr(obj, name)
+        out[name] = list(value) if not isinstance(value, int) else value
+    return out
+
+
+class PySlave:
+    def __init__(self) -> None:
+        self.slave = x.XcpSlave()
+        self.app = XcpTestApp()
+        assert x.xcp_init(self.slave, x.XcpConfig(1)) == x.XCP_OK
+
+    def rx(self, data: bytes) -> int:
+        return x.xcp_rx_frame(self.slave, self.app, list(data), len(data))
+
+    def event(self, event: int, timestamp: int) -> None:
+        x.xcp_event(self.slave, self.app, event, timestamp)
+
+    def tx(self) -> bytes:
+        out = [0] * x.XCP_MAX_CTO
+        n = x.xcp_tx_frame(self.slave, out)
+        return bytes(out[:n])
+
+    def poke(self, offset: int, data: bytes) -> None:
+        self.app.ram[offset : offset + len(data)] = data
+
+    def fields(self) -> dict:
+        return flat_state(self.slave) | self.app.fields()
+
+
+class HostSlave:
+    def __init__(self, lib: build_c.CTwin) -> None:
+        self.lib = lib.lib
+        self.slave = lib.struct_types["xcp_slave_t"]()
+        self.app = AppState()
+        self.table = build_c.XcpAppTable()
+        self.lib.xcp_test_app_init(ctypes.byref(self.app))
+        self.lib.xcp_test_app_bind(ctypes.byref(self.table), ctypes.byref(self.app))
+        cfg = lib.struct_types["xcp_config_t"](cal_segments=1)
+        assert self.lib.xcp_init(ctypes.byref(self.slave), ctypes.byref(cfg)) == x.XCP_OK
+
+    def rx(self, data: bytes) -> int:
+        buf = (ctypes.c_uint8 * max(len(data), 1)).from_buffer_copy(data or b"\0")
+        return self.lib.xcp_rx_frame(ctypes.byref(self.slave), ctypes.byref(self.table), buf, len(data))
+
+    def event(self, event: int, timestamp: int) -> None:
+        self.lib.xcp_event(ctypes.byref(self.slave), ctypes.byref(self.table), event, timestamp)
+
+    def tx(self) -> bytes:
+        out = (ctypes.c_uint8 * x.XCP_MAX_CTO)()
+        n = self.lib.xcp_tx_frame(ctypes.byref(self.slave), out)
+        return bytes(out[:n])
+
+    def poke(self, offset: int, data: bytes) -> None:
+        ctypes.memmove(ctypes.addressof(self.app.ram) + offset, data, len(data))
+
+    def fields(self) -> dict:
+        return flat_state(self.slave) | self.app.fields()
