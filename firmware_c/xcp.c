@@ -777,7 +777,7 @@ static void sample_list(xcp_slave_t *slave, const xcp_app_t *app, uint32_t daq)
         if (slot >= XCP_DTO_QUEUE_LEN) {
             slot -= XCP_DTO_QUEUE_LEN;
         }
-        dto = &slave->dto[slot * XCP_MAX_DTO];
+        dto = &slave->dto[slot << XCP_DTO_SHIFT];
         dto[0] = (uint8_t)odt;
         if ((odt == slave->list_first_odt[daq]) && ((slave->list_mode[daq] & XCP_DAQ_MODE_TIMESTAMP) != 0u)) {
             put_u32(&dto[1], slave->clock);
@@ -856,7 +856,7 @@ uint32_t xcp_tx_frame(xcp_slave_t *slave, uint8_t *out)
     if (slave->q_count == 0u) {
         return 0u;
     }
-    dto = &slave->dto[(uint32_t)slave->q_head * XCP_MAX_DTO];
+    dto = &slave->dto[(uint32_t)slave->q_head << XCP_DTO_SHIFT];
     n = slave->dto_len[slave->q_head];
     for (i = 0u; i < n; i++) {
         out[i] = dto[i];

@@ -69,6 +69,7 @@ extern "C" {
 #define XCP_EV_DAQ_OVERLOAD 0x06u
 
 #define XCP_MAX_CTO 64u
+#define XCP_DTO_SHIFT 6u
 #define XCP_MAX_DTO 64u
 #define XCP_PROTOCOL_VERSION 1u
 #define XCP_TRANSPORT_VERSION 1u
@@ -168,7 +169,7 @@ typedef struct {
     uint8_t q_head;
     uint8_t q_count;
     uint8_t dto_len[XCP_DTO_QUEUE_LEN];
-    uint8_t dto[XCP_DTO_QUEUE_LEN * XCP_MAX_DTO]; /**< frame k at dto[k * XCP_MAX_DTO] */
+    uint8_t dto[XCP_DTO_QUEUE_LEN << XCP_DTO_SHIFT]; /**< frame k at dto[k << XCP_DTO_SHIFT] */
 } xcp_slave_t;
 
 /**

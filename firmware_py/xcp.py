@@ -113,7 +113,8 @@ XCP_EV_DAQ_OVERLOAD = 0x06
 
 # --- the slave's parameters -------------------------------------------------------------------
 XCP_MAX_CTO = 64  # a whole CAN FD frame
-XCP_MAX_DTO = 64
+XCP_DTO_SHIFT = 6  # a DTO's place in the queue: its slot << 6
+XCP_MAX_DTO = 1 << XCP_DTO_SHIFT  # 64
 XCP_PROTOCOL_VERSION = 1  # major versions in CONNECT's answer
 XCP_TRANSPORT_VERSION = 1
 XCP_DRIVER_VERSION = 0x10  # GET_COMM_MODE_INFO: 1.0
@@ -261,7 +262,7 @@ class XcpSlave:
         "q_head": "uint8_t",
         "q_count": "uint8_t",
         "dto_len": f"uint8_t[{XCP_DTO_QUEUE_LEN}]",
-        "dto": f"uint8_t[{XCP_DTO_QUEUE_LEN * XCP_MAX_DTO}]",  # frame k at dto[k * XCP_MAX_DTO]
+        "dto": f"uint8_t[{XCP_DTO_QUEUE_LEN << XCP_DTO_SHIFT}]",  # frame k at dto[k << XCP_DTO_SHIFT]
     }
     __slots__ = tuple(C_TYPES)
 
@@ -298,7 +299,7 @@ class XcpSlave:
         self.q_head = 0
         self.q_count = 0
         self.dto_len = [0] * XCP_DTO_QUEUE_LEN
-        self.dto = [0] * (XCP_DTO_QUEUE_LEN * XCP_MAX_DTO)
+        self.dto = [0] * (XCP_DTO_QUEUE_LEN << XCP_DTO_SHIFT)
 
 
 def _get_u16(data, pos: int) -> int:
@@ -926,7 +927,7 @@ def _sample_list(slave: XcpSlave, app, daq: int) -> None:
         slot = slave.q_head + slave.q_count
         if slot >= XCP_DTO_QUEUE_LEN:
             slot -= XCP_DTO_QUEUE_LEN
-        base = slot * XCP_MAX_DTO
+        base = slot << XCP_DTO_SHIFT
         dto = slave.dto
         dto[base] = odt
         pos = 1
@@ -978,7 +979,7 @@ def xcp_tx_frame(slave: XcpSlave, out) -> int:
         return _pad(out, 2)
     if slave.q_count == 0:
         return 0
-    base = slave.q_head * XCP_MAX_DTO
+    base = slave.q_head << XCP_DTO_SHIFT
     n = slave.dto_len[slave.q_head]
     i = 0
     while i < n:

@@ -7,6 +7,10 @@ tests plug into ``firmware_py/xcp.py`` in place of the ECU's memory map.
   (RAM), page 1 the reference page (read-only, ``reference_byte(i)``); the ECU and XCP each
   access the page SET_CAL_PAGE chose (both 0 at start). COPY_CAL_PAGE copies a page onto
   the working page only (ERR_WRITE_PROTECTED onto the reference).
+
+And the slaves the tests drive with one interface (``rx``, ``event``, ``tx``, ``poke`` into the
+RAM, ``fields``): :class:`PySlave` (the Python slave on :class:`XcpTestApp`) and
+:class:`HostSlave` (the C host library's on its ``xcp_test_app_t``, :class:`AppState`).
 """
 
 from __future__ import annotations
