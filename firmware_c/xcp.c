@@ -623,7 +623,7 @@ static int32_t get_daq_resolution_info(uint8_t *resp)
 {
     resp[1] = XCP_GRANULARITY_DAQ;
     resp[2] = XCP_ODT_ENTRY_SIZE_MAX;
-    resp[3] = 0u;
+    resp[3] = XCP_GRANULARITY_DAQ; /* STIM: granularity 1, no entries (no STIM) */
     resp[4] = 0u;
     resp[5] = XCP_TIMESTAMP_MODE;
     put_u16(&resp[6], XCP_TIMESTAMP_TICKS);

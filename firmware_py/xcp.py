@@ -774,7 +774,7 @@ def _get_daq_processor_info(resp) -> int:
 def _get_daq_resolution_info(resp) -> int:
     resp[1] = XCP_GRANULARITY_DAQ
     resp[2] = XCP_ODT_ENTRY_SIZE_MAX
-    resp[3] = 0  # no STIM
+    resp[3] = XCP_GRANULARITY_DAQ  # STIM: granularity 1, no entries (no STIM)
     resp[4] = 0
     resp[5] = XCP_TIMESTAMP_MODE
     _put_u16(resp, 6, XCP_TIMESTAMP_TICKS)
@@ -875,7 +875,8 @@ def _command(slave: XcpSlave, app, cmd, n: int, resp) -> int:
 def xcp_rx_frame(slave: XcpSlave, app, data, n: int) -> int:
     """Handle the command in the frame ``data[:n]`` (its padding included) and keep its answer
     for :func:`xcp_tx_frame` (a response or an error packet; none before CONNECT or for an
-    empty frame). Returns the answer's length (0: none)."""
+    empty frame), in place of an answer not yet taken (the master waits for each answer before
+    its next command). Returns the answer's length (0: none)."""
     if n < 1:
         return 0
     resp = slave.resp

@@ -224,7 +224,7 @@ def test_pages_switch_between_the_working_and_the_reference_page():
 def test_the_daq_information_commands():
     s = Session()
     assert s.send(x.XCP_CC_GET_DAQ_PROCESSOR_INFO) == bytes([0xFF, 0x93, 4, 0, 1, 0, 0, 0])
-    assert s.send(x.XCP_CC_GET_DAQ_RESOLUTION_INFO) == bytes([0xFF, 1, 59, 0, 0, 0x64, 1, 0])
+    assert s.send(x.XCP_CC_GET_DAQ_RESOLUTION_INFO) == bytes([0xFF, 1, 59, 1, 0, 0x64, 1, 0])
     assert s.send(x.XCP_CC_GET_DAQ_EVENT_INFO, 0, 0, 0) == padded(0xFF, 0x84, 4, 3, 1, 6, 0)
     assert s.upload(3) == b"1ms"  # the name at the MTA the answer set
     assert s.err(x.XCP_CC_UPLOAD, 1) == x.XCP_ERR_ACCESS_DENIED  # past its end
