@@ -28,7 +28,7 @@ STACK_BYTES_MAX = 512
 FIRMWARE_TEXT_MAX = 24 << 10  # with the estimator (8.7 kB on its first build), the chassis bus (10.0 kB),
 # body control in ecu_step (11.2 kB), and linked but not yet called by ecu_step: the ISO-TP endpoint
 # (12.8 kB), the fault memory (15.6 kB), the UDS server with the identifiers and the DTC services (18.8 kB)
-# and the XCP slave (21.7 kB: 2.9 kB more, past the 20 KiB bound)
+# and the XCP slave (2.8 kB more, past the 20 KiB bound)
 EF_ARM_ABI_FLOAT_HARD = 0x400
 START_BIT_TABLES = (
     "BODY_VEL_START",
