@@ -189,6 +189,15 @@ def test_pyxcp_master_measures_and_calibrates(kind, c_build_dir):
             master.copyCalPage(0, 1, 0, 0)
             assert master.shortUpload(2, CAL_BASE) == bytes(reference_byte(i) for i in range(2))
 
+            daq_info = master.getDaqInfo()  # processor, resolution, and the event channels by name
+            assert daq_info["valid"] == {"processor": True, "resolution": True, "events": True}
+            assert daq_info["processor"]["properties"]["configType"] == "DYNAMIC"
+            assert daq_info["processor"]["maxDaq"] == x.XCP_DAQ_LISTS_MAX
+            assert daq_info["resolution"]["maxOdtEntrySizeDaq"] == x.XCP_ODT_ENTRY_SIZE_MAX
+            assert daq_info["resolution"]["timestampMode"]["unit"] == "DAQ_TIMESTAMP_UNIT_1MS"
+            [event] = daq_info["channels"]
+            assert (event["name"], event["cycle"], event["unit"]) == ("1ms", 1, "EVENT_CHANNEL_TIME_UNIT_1MS")
+
             policy.setup()
             assert policy.first_pids() == [0, 1]
             policy.start()
