@@ -7,7 +7,7 @@ application's RAM changing between them, and the frames sent (some drained, some
 overflow the DTO queue) go through the Python slave and the C one (host library, UBSan build,
 Cortex-M4 in the emulator), each on its test application (``tests/xcp_app.py``,
 ``firmware_c/test/xcp_test_app.c``), every answer, every frame sent, the slave's whole state and
-the application's memory and pages compared after every call.
+the application's memory and pages compared after every call; and the C functions given NULL.
 """
 
 from __future__ import annotations
@@ -50,6 +50,25 @@ def test_the_c_structs_have_the_pythons_layout(c_build_dir):
     lib = build_c.load_host(c_build_dir)
     for name in ("xcp_slave_t", "xcp_config_t"):
         assert lib.sizeof(name) == ctypes.sizeof(build_c.ctypes_struct(name)), name
+
+
+def test_the_c_functions_refuse_null_pointers(c_build_dir):
+    twin = build_c.load_host(c_build_dir, sanitize=True)
+    lib = twin.lib
+    slave = HostSlave(twin)
+    cfg = twin.struct_types["xcp_config_t"](cal_segments=1)
+    frame = (ctypes.c_uint8 * 2)(x.XCP_CC_CONNECT, 0)
+    out = (ctypes.c_uint8 * x.XCP_MAX_CTO)()
+    assert lib.xcp_init(None, ctypes.byref(cfg)) == x.XCP_E_NULL
+    assert lib.xcp_init(ctypes.byref(slave.slave), None) == x.XCP_E_NULL
+    assert lib.xcp_rx_frame(None, ctypes.byref(slave.table), frame, 2) == 0
+    assert lib.xcp_rx_frame(ctypes.byref(slave.slave), None, frame, 2) == 0
+    assert lib.xcp_rx_frame(ctypes.byref(slave.slave), ctypes.byref(slave.table), None, 2) == 0
+    lib.xcp_event(None, ctypes.byref(slave.table), 0, 1)
+    lib.xcp_event(ctypes.byref(slave.slave), None, 0, 1)
+    assert lib.xcp_tx_frame(None, out) == 0
+    assert lib.xcp_tx_frame(ctypes.byref(slave.slave), None) == 0
+    assert slave.fields() == PySlave().fields()  # nothing changed
 
 
 class PilSlave:
