@@ -10,7 +10,7 @@ from setuptools.command.build_py import build_py
 
 ROOT = Path(__file__).resolve().parent
 #: Shipped directory -> the file patterns it ships (every file git tracks there).
-SHIPPED = {"dbc": ("*.dbc",), "firmware_c": ("*.c", "*.h", "*.ld", "*.md")}
+SHIPPED = {"dbc": ("*.dbc", "*.a2l"), "firmware_c": ("*.c", "*.h", "*.ld", "*.md")}
 DATA_DIR = Path("hil", "_data")  # hil.data.DATA_DIR inside hil.data.PACKAGE
 
 

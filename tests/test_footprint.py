@@ -208,7 +208,7 @@ def test_m4_sections_are_pils(m4_report):
 
     assert m4_report["sections"] == pil.elf_sections(m4_report["elf"])
     assert m4_report["parts"] == pil.elf_breakdown(m4_report["elf"])
-    assert set(m4_report["sections"]) == {".text", ".rodata", ".ecu_cal", ".data", ".bss"}
+    assert set(m4_report["sections"]) == {".text", ".rodata", ".ecu_cal", ".data", ".bss", ".xcp_ram"}
 
 
 @pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker

@@ -21,6 +21,10 @@
  * answer's length in pil_uds_ret; the server's fault memory pil_uds_dem (dem_init on no image at
  * pil_uds_init), pil_uds_report() reports event pil_uds_event with status pil_uds_status and the
  * snapshot pil_uds_snap, pil_uds_nv_write() writes its image (clears dirty), pil_uds_poll() polls.
+ * pil_xcp_*() run the ECU's XCP app (xcp_app.h) on pil_xcp: init on pil_state, ECU_CAL and the
+ * working page pil_cal_work; read pil_xcp_n bytes at pil_xcp_addr (extension pil_xcp_ext) into
+ * pil_xcp_buf, write them from it; set/get/copy a calibration page (pil_xcp_args[]); the result in
+ * pil_xcp_ret.
  */
 #include "body_control.h"
 #include "calibration.h"
@@ -31,6 +35,7 @@
 #include "isotp.h"
 #include "skyhook.h"
 #include "uds.h"
+#include "xcp_app.h"
 
 #define PIL_RX_MAX 16u
 
@@ -62,6 +67,12 @@ void pil_uds_tick(void);
 void pil_uds_poll(void);
 void pil_uds_report(void);
 void pil_uds_nv_write(void);
+void pil_xcp_init(void);
+void pil_xcp_read(void);
+void pil_xcp_write(void);
+void pil_xcp_set_cal_page(void);
+void pil_xcp_get_cal_page(void);
+void pil_xcp_copy_cal_page(void);
 
 extern uint32_t _estack;
 extern uint32_t _sidata;
@@ -69,8 +80,12 @@ extern uint32_t _sdata;
 extern uint32_t _edata;
 extern uint32_t _sbss;
 extern uint32_t _ebss;
+extern uint32_t _sxcp;
+extern uint32_t _excp;
 
-ecu_state_t pil_state;
+/* The XCP window (firmware_py/xcp_map.py): the state and the working page at fixed addresses. */
+__attribute__((section(".xcp_ram.state"))) ecu_state_t pil_state;
+__attribute__((section(".xcp_ram.cal_work"))) ecu_cal_t pil_cal_work; /* XCP working page */
 ecu_cal_t pil_cal; /* a block image the host writes, for pil_init_ram_cal */
 ecu_trace_t pil_trace;
 can_frame_t pil_rx[PIL_RX_MAX];
@@ -108,6 +123,14 @@ dem_snapshot_t pil_uds_snap;
 uint8_t pil_uds_event;
 uint8_t pil_uds_status;
 uint8_t pil_uds_image[DEM_NV_IMAGE_SIZE];
+#define PIL_XCP_BUF_MAX 256u
+xcp_app_ctx_t pil_xcp;
+uint32_t pil_xcp_addr;
+uint8_t pil_xcp_ext;
+uint32_t pil_xcp_n;
+uint8_t pil_xcp_buf[PIL_XCP_BUF_MAX];
+uint8_t pil_xcp_args[4];
+int32_t pil_xcp_ret;
 
 typedef void (*pil_vector_t)(void);
 
@@ -125,6 +148,9 @@ void pil_reset(void)
         *dst++ = *src++;
     }
     for (dst = &_sbss; dst < &_ebss; dst++) {
+        *dst = 0u;
+    }
+    for (dst = &_sxcp; dst < &_excp; dst++) {
         *dst = 0u;
     }
     pil_status = ecu_init(&pil_state, &ECU_CAL);
@@ -265,6 +291,39 @@ void pil_uds_report(void)
 void pil_uds_nv_write(void)
 {
     pil_uds_ret = (uint32_t)dem_nv_write(&pil_uds_dem, pil_uds_image, sizeof(pil_uds_image));
+}
+
+void pil_xcp_init(void)
+{
+    xcp_app_init(&pil_xcp, &pil_state, &ECU_CAL, &pil_cal_work);
+}
+
+void pil_xcp_read(void)
+{
+    const uint32_t n = (pil_xcp_n < PIL_XCP_BUF_MAX) ? pil_xcp_n : PIL_XCP_BUF_MAX;
+    pil_xcp_ret = xcp_app_read(&pil_xcp, pil_xcp_addr, pil_xcp_ext, n, pil_xcp_buf, 0u) ? 1 : 0;
+}
+
+void pil_xcp_write(void)
+{
+    const uint32_t n = (pil_xcp_n < PIL_XCP_BUF_MAX) ? pil_xcp_n : PIL_XCP_BUF_MAX;
+    pil_xcp_ret = xcp_app_write(&pil_xcp, pil_xcp_addr, pil_xcp_ext, pil_xcp_buf, 0u, n) ? 1 : 0;
+}
+
+void pil_xcp_set_cal_page(void)
+{
+    pil_xcp_ret = (int32_t)xcp_app_set_cal_page(&pil_xcp, pil_xcp_args[0], pil_xcp_args[1], pil_xcp_args[2]);
+}
+
+void pil_xcp_get_cal_page(void)
+{
+    pil_xcp_ret = xcp_app_get_cal_page(&pil_xcp, pil_xcp_args[0], pil_xcp_args[1]);
+}
+
+void pil_xcp_copy_cal_page(void)
+{
+    pil_xcp_ret = (int32_t)xcp_app_copy_cal_page(&pil_xcp, pil_xcp_args[0], pil_xcp_args[1], pil_xcp_args[2],
+                                                  pil_xcp_args[3]);
 }
 
 void Reset_Handler(void)

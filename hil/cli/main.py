@@ -27,6 +27,7 @@ SUBCOMMANDS = (
     "calibrate",
     "vectors",
     "footprint",
+    "a2l",
     "busload",
     "bus",
     "fmu",

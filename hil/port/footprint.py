@@ -168,6 +168,10 @@ def constant_tables() -> list[tuple[str, str, int, int]]:
     for name, cls in (("DEM_EVENTS", dem.DemEventConfig), ("DEM_DEBOUNCE_CLASSES", dem.DemDebounceClass)):
         rows = len(getattr(dem, name))
         out.append((name, cls.C_TYPE_NAME, rows, rows * struct_layout(cls, registry).size))
+    from hil.twin.xcp_memory import XCP_RUN_SIZE, runs  # the XCP app's table (firmware_c/xcp_map.h)
+
+    rows = len(runs("ecu_state_t"))
+    out.append(("XCP_STATE_RUNS", "xcp_run_t", rows, rows * XCP_RUN_SIZE))
     return out
 
 

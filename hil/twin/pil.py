@@ -48,7 +48,7 @@ STOP_ADDRESS = FLASH_BASE + FLASH_SIZE - 0x100  # never code: a call returns her
 STACK_PAINT_BYTES = 8 << 10  # the top 8 KiB of RAM are painted to measure the stack's depth
 STACK_PAINT = 0xA5
 MAX_INSTRUCTIONS_PER_CALL = 5_000_000
-SECTIONS = (".text", ".rodata", ".ecu_cal", ".data", ".bss")
+SECTIONS = (".text", ".rodata", ".ecu_cal", ".data", ".bss", ".xcp_ram")
 HARNESS_PREFIXES = ("pil_", "Reset_Handler")
 COMPILER_RT_PREFIXES = ("__", "compiler_rt.")
 

@@ -1,0 +1,82 @@
+/**
+ * @file xcp_app.h
+ * @brief The ECU's side of the XCP slave: its memory by XCP address, and the calibration pages
+ *        (twin of hil/twin/xcp_memory.py PyXcpApp, the Python firmware's image; the map is
+ *        firmware_py/xcp_map.py, generated here as xcp_map.h).
+ *
+ * An XCP address (extension XCP_ADDR_EXT) is looked up by object, bounds-checked, and turned into
+ * a pointer into the caller's objects: ECU_STATE_ADDR the ECU state (read only, and only its
+ * ranges without a pointer, XCP_STATE_RUNS), ECU_CAL_REF_ADDR the calibration segment (the page
+ * selected for XCP access: the reference block, read only, or the working page), ECU_CAL_WORK_ADDR
+ * the working page (read and write). An access lies within one object. On the Cortex-M4 the
+ * objects are at those addresses (the linker script's .xcp_ram and .ecu_cal), so the pointer is
+ * the address; the host library maps the target's addresses and offsets onto its own objects.
+ * Nothing is allocated: the context is the caller's.
+ */
+#ifndef FIRMWARE_C_XCP_APP_H
+#define FIRMWARE_C_XCP_APP_H
+
+#include "fw_types.h"
+#include "xcp_map.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* SET_CAL_PAGE mode bits and the error codes the page calls return (ASAM MCD-1 XCP, Part 2).
+ * For the lead: their home is the XCP slave's header (xcp.h) once it is merged. */
+#define XCP_APP_MODE_ECU 0x01u
+#define XCP_APP_MODE_XCP 0x02u
+#define XCP_APP_MODE_ALL 0x80u
+#define XCP_APP_OK 0x00u
+#define XCP_APP_ERR_WRITE_PROTECTED 0x23u
+#define XCP_APP_ERR_PAGE_NOT_VALID 0x26u
+#define XCP_APP_ERR_MODE_NOT_VALID 0x27u
+#define XCP_APP_ERR_SEGMENT_NOT_VALID 0x28u
+
+/** @brief One readable range of ecu_state_t: its target offset, its offset in this build, its length. */
+typedef struct {
+    uint32_t target_offset;
+    uint32_t offset;
+    uint32_t length;
+} xcp_run_t;
+
+/** @brief The ranges of ecu_state_t that XCP reads (XCP_STATE_RUNS_INIT). */
+extern const xcp_run_t XCP_STATE_RUNS[XCP_STATE_NUM_RUNS];
+
+/** @brief The app's context: the caller's objects and the pages selected. */
+typedef struct {
+    const ecu_state_t *state;
+    const ecu_cal_t *reference; /* the flash block (ECU_CAL) */
+    ecu_cal_t *working;         /* its RAM copy */
+    uint8_t ecu_page;           /* XCP_CAL_PAGE_*: the page the ECU is to run on */
+    uint8_t xcp_page;           /* the page the calibration segment's addresses reach */
+} xcp_app_ctx_t;
+
+/** @brief Both pages the reference, the working page a copy of it (nothing for a NULL pointer). */
+void xcp_app_init(xcp_app_ctx_t *ctx, const ecu_state_t *state, const ecu_cal_t *reference, ecu_cal_t *working);
+
+/** @brief out[pos..pos+n) = the n bytes at addr; false (nothing written) when not readable. */
+bool xcp_app_read(void *ctx, uint32_t addr, uint8_t ext, uint32_t n, uint8_t *out, uint32_t pos);
+
+/** @brief The n bytes at addr = data[pos..pos+n); false (nothing written) when not writable. */
+bool xcp_app_write(void *ctx, uint32_t addr, uint8_t ext, const uint8_t *data, uint32_t pos, uint32_t n);
+
+/** @brief SET_CAL_PAGE: XCP_APP_OK or the XCP error (nothing changed). */
+uint8_t xcp_app_set_cal_page(void *ctx, uint8_t segment, uint8_t page, uint8_t mode);
+
+/** @brief GET_CAL_PAGE: the page for mode (XCP_APP_MODE_ECU or _XCP), or -1. */
+int32_t xcp_app_get_cal_page(void *ctx, uint8_t segment, uint8_t mode);
+
+/** @brief COPY_CAL_PAGE, into the working page only: XCP_APP_OK or the XCP error. */
+uint8_t xcp_app_copy_cal_page(void *ctx, uint8_t src_segment, uint8_t src_page, uint8_t dst_segment,
+                              uint8_t dst_page);
+
+/** @brief The block of the page the ECU is to run on (ecu_page). */
+const ecu_cal_t *xcp_app_ecu_cal(const xcp_app_ctx_t *ctx);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FIRMWARE_C_XCP_APP_H */

@@ -1,0 +1,356 @@
+"""The ECU's memory as XCP sees it: the target's layout of its structs, and the Python firmware's image.
+
+**Layout.** :func:`fields` walks a firmware class's ``C_TYPES`` (nested structs and arrays of
+them included) beside two ctypes views of it (:func:`hil.twin.build.ctypes_struct`): the
+target's, with the Cortex-M4's 4-byte pointers (``c_uint32``), and the host's, with the host's
+pointers (``c_void_p``, 8 bytes on a 64-bit host). Each leaf, a scalar or an array of one
+primitive type, gets its offset on both. Every primitive has the same size and alignment on the
+Cortex-M4 (AAPCS) and on a 64-bit host (System V), so the two layouts differ only where a
+pointer lengthens a struct: :func:`runs` cuts the struct into the longest byte ranges that
+hold no pointer and have the same layout on both, and those ranges are what XCP may read of it
+(``firmware_c/xcp_map.h`` has them as a table for the C app, ``hil.port.xcp_map_c``).
+
+**The pointers are not readable.** ``cal`` (the block the state runs on), ``body_control.cal``,
+the current generator's table pointers and the filters' ``p_state``/``p_coeffs`` hold an
+address that means something only on the target (4 bytes there, 8 on the host, nothing in
+Python): an upload that touches one of their bytes is refused (``read`` returns False: XCP's
+ERR_ACCESS_DENIED) by the Python image, the host C library and the Cortex-M4 alike, so the three
+ECU forms answer every upload with the same bytes or the same refusal. The A2L describes no
+pointer.
+
+**The Python image.** :class:`PyXcpApp` answers XCP's memory accesses on a live
+``firmware_py`` :class:`~firmware_py.ecu.EcuState` as the C app ``firmware_c/xcp_app.c`` answers
+them on ``ecu_state_t``: the same addresses (``firmware_py/xcp_map.py``), the same bytes, the
+same refusals. The calibration block's pages are bytes already (``ecu_cal_image``): the
+reference page is the block the state was initialised on, the working page a ``bytearray`` of
+``ecu_cal_t``'s layout, a copy of the reference page at start.
+"""
+
+from __future__ import annotations
+
+import bisect
+import ctypes
+from dataclasses import dataclass
+
+from firmware_py.ecu import EcuState
+from firmware_py.ecu_cal import EcuCal, ecu_cal_image
+from firmware_py.xcp_map import (
+    ECU_CAL_REF_ADDR,
+    ECU_CAL_WORK_ADDR,
+    ECU_STATE_ADDR,
+    XCP_ADDR_EXT,
+    XCP_CAL_NUM_SEGMENTS,
+    XCP_CAL_PAGE_REFERENCE,
+    XCP_CAL_PAGE_WORKING,
+    XCP_CAL_SEGMENT,
+)
+from hil.twin.build import ctypes_struct, parse_c_type, struct_registry
+
+# XCP's SET_CAL_PAGE mode bits and the error codes the page calls return (ASAM MCD-1 XCP, Part 2).
+# For the lead: their home is the XCP slave's constants (firmware_py/xcp.py) once it is merged;
+# import them from there.
+XCP_PAGE_MODE_ECU = 0x01
+XCP_PAGE_MODE_XCP = 0x02
+XCP_PAGE_MODE_ALL = 0x80
+XCP_ERR_OK = 0x00
+XCP_ERR_PAGE_NOT_VALID = 0x26
+XCP_ERR_MODE_NOT_VALID = 0x27
+XCP_ERR_SEGMENT_NOT_VALID = 0x28
+XCP_ERR_WRITE_PROTECTED = 0x23
+
+_SIGNED = {"int8_t", "int16_t", "int32_t", "int64_t"}
+_SIZES = {"bool": 1, "uint8_t": 1, "int8_t": 1, "uint16_t": 2, "int16_t": 2}
+_SIZES.update({"uint32_t": 4, "int32_t": 4, "uint64_t": 8, "int64_t": 8})
+TARGET_POINTER_SIZE = 4
+XCP_RUN_SIZE = 12  # xcp_run_t (firmware_c/xcp_app.h): three uint32_t
+
+
+@dataclass(frozen=True)
+class Field:
+    """One leaf of a struct: a scalar, or an array of one primitive type (row-major, ``dims``)."""
+
+    name: str  # C designator from the struct: "est.abs_state", "est_abs_filter[1].num_stages"
+    path: tuple  # attribute names and indices from the Python object
+    c_type: str  # the element's C type: "int16_t"; a pointer's pointee, e.g. "ecu_cal_t"
+    is_pointer: bool
+    dims: tuple  # () for a scalar
+    offset: int  # on the target (Cortex-M4)
+    host_offset: int  # on the host
+
+    @property
+    def count(self) -> int:
+        n = 1
+        for d in self.dims:
+            n *= d
+        return n
+
+    @property
+    def element_size(self) -> int:
+        return TARGET_POINTER_SIZE if self.is_pointer else _SIZES[self.c_type]
+
+    @property
+    def size(self) -> int:
+        """Bytes on the target."""
+        return self.element_size * self.count
+
+    @property
+    def signed(self) -> bool:
+        return self.c_type in _SIGNED
+
+
+def _dims(c_type: str) -> tuple:
+    text = c_type.replace("]", "")
+    return tuple(int(d) for d in text.split("[")[1:])
+
+
+def _walk(cls, target_t, host_t, t_base: int, h_base: int, name: str, path: tuple, registry, out: list):
+    for member, c_type in cls.C_TYPES.items():
+        base, is_pointer, _count = parse_c_type(c_type)
+        dims = _dims(c_type)
+        t_off = t_base + getattr(target_t, member).offset
+        h_off = h_base + getattr(host_t, member).offset
+        label = f"{name}{member}"
+        if not is_pointer and base in registry:
+            sub = registry[base]
+            sub_t = ctypes_struct(base, ctypes.c_uint32)
+            sub_h = ctypes_struct(base, ctypes.c_void_p)
+            if not dims:
+                _walk(sub, sub_t, sub_h, t_off, h_off, f"{label}.", (*path, member), registry, out)
+                continue
+            count = 1
+            for d in dims:
+                count *= d
+            for i in range(count):  # arrays of structs: one designator per element (1-D here)
+                _walk(
+                    sub,
+                    sub_t,
+                    sub_h,
+                    t_off + i * ctypes.sizeof(sub_t),
+                    h_off + i * ctypes.sizeof(sub_h),
+                    f"{label}[{i}].",
+                    (*path, member, i),
+                    registry,
+                    out,
+                )
+            continue
+        out.append(Field(label, (*path, member), base, is_pointer, dims, t_off, h_off))
+
+
+def fields(c_name: str) -> list[Field]:
+    """Every leaf of the struct of C name ``c_name`` (``ecu_state_t``, ``ecu_cal_t``), by target offset."""
+    registry = struct_registry()
+    out: list[Field] = []
+    _walk(
+        registry[c_name],
+        ctypes_struct(c_name, ctypes.c_uint32),
+        ctypes_struct(c_name, ctypes.c_void_p),
+        0,
+        0,
+        "",
+        (),
+        registry,
+        out,
+    )
+    return sorted(out, key=lambda f: f.offset)
+
+
+def target_size(c_name: str) -> int:
+    """``sizeof`` on the Cortex-M4."""
+    return ctypes.sizeof(ctypes_struct(c_name, ctypes.c_uint32))
+
+
+def host_size(c_name: str) -> int:
+    """``sizeof`` on this host."""
+    return ctypes.sizeof(ctypes_struct(c_name, ctypes.c_void_p))
+
+
+@dataclass(frozen=True)
+class Run:
+    """Bytes ``[offset, offset + length)`` of the target's struct that XCP may read: no pointer
+    in them and, at ``host_offset`` on the host, the same layout (padding included)."""
+
+    offset: int
+    host_offset: int
+    length: int
+    first: str  # the designator of its first field (the C table's offsetof)
+
+
+def runs(c_name: str) -> list[Run]:
+    """The readable ranges of a struct (module docstring), in offset order."""
+    out: list[Run] = []
+    start = None
+    end = 0
+    for f in fields(c_name):
+        if f.is_pointer:
+            if start is not None:
+                out.append(Run(start.offset, start.host_offset, end - start.offset, start.name))
+            start = None
+            continue
+        if start is not None and f.offset - start.offset != f.host_offset - start.host_offset:
+            out.append(Run(start.offset, start.host_offset, end - start.offset, start.name))
+            start = None
+        if start is None:
+            start = f
+        end = f.offset + f.size
+    if start is not None:
+        out.append(Run(start.offset, start.host_offset, end - start.offset, start.name))
+    return out
+
+
+def _value(obj, path: tuple):
+    for step in path:
+        obj = obj[step] if isinstance(step, int) else getattr(obj, step)
+    return obj
+
+
+def _flat(value) -> list:
+    if isinstance(value, (list, tuple)):
+        out = []
+        for v in value:
+            out.extend(_flat(v))
+        return out
+    return [int(value)]
+
+
+def field_bytes(obj, f: Field) -> bytes:
+    """The bytes of a non-pointer field of a live firmware object, in the target's layout."""
+    values = _flat(_value(obj, f.path))
+    size = f.element_size
+    return b"".join((v & ((1 << (8 * size)) - 1)).to_bytes(size, "little") for v in values)
+
+
+class StateImage:
+    """Readable bytes of a live :class:`~firmware_py.ecu.EcuState` in ``ecu_state_t``'s target layout."""
+
+    def __init__(self) -> None:
+        self.size = target_size(EcuState.C_TYPE_NAME)
+        self.runs = runs(EcuState.C_TYPE_NAME)
+        self.fields = [f for f in fields(EcuState.C_TYPE_NAME) if not f.is_pointer]
+        self._offsets = [f.offset for f in self.fields]
+
+    def readable(self, offset: int, n: int) -> bool:
+        """Every byte of ``[offset, offset + n)`` is in a run."""
+        at, end = offset, offset + n
+        for run in self.runs:
+            if run.offset <= at < run.offset + run.length:
+                at = min(end, run.offset + run.length)
+                if at == end:
+                    return True
+        return n == 0
+
+    def read(self, state: EcuState, offset: int, n: int) -> bytes:
+        """``n`` bytes from ``offset`` (the caller checked :meth:`readable`); padding reads 0."""
+        out = bytearray(n)
+        i = max(bisect.bisect_right(self._offsets, offset) - 1, 0)
+        while i < len(self.fields) and self.fields[i].offset < offset + n:
+            f = self.fields[i]
+            if f.offset + f.size > offset:
+                data = field_bytes(state, f)
+                lo = max(offset, f.offset)
+                hi = min(offset + n, f.offset + f.size)
+                out[lo - offset : hi - offset] = data[lo - f.offset : hi - f.offset]
+            i += 1
+        return bytes(out)
+
+
+class PyXcpApp:
+    """The XCP slave's application for the Python firmware: memory access and calibration pages.
+
+    ``read(addr, ext, n, out, pos)`` puts ``n`` bytes from ``addr`` into ``out[pos:pos + n]``,
+    ``write(addr, ext, data, pos, n)`` stores ``data[pos:pos + n]`` at ``addr``; both return
+    True, or False (nothing done) when any byte is outside the map, not readable (a pointer:
+    module docstring) or not writable (the state, the reference page), or ``ext`` is not
+    ``XCP_ADDR_EXT``. An access lies within one object. The calibration segment's range (the
+    reference page's addresses) reaches the page selected for XCP access; the working page's
+    own RAM range always reaches the working page.
+    """
+
+    def __init__(self, state: EcuState, block: EcuCal | None = None) -> None:
+        self.state = state
+        self.reference = bytes(ecu_cal_image(block if block is not None else state.cal))
+        self.working = bytearray(self.reference)
+        self.ecu_page = XCP_CAL_PAGE_REFERENCE
+        self.xcp_page = XCP_CAL_PAGE_REFERENCE
+        self._state = StateImage()
+
+    def _object(self, addr: int, n: int):
+        """``(kind, offset)`` of the object holding ``[addr, addr + n)``, or None."""
+        size = len(self.reference)
+        for kind, base, length in (
+            ("state", ECU_STATE_ADDR, self._state.size),
+            ("segment", ECU_CAL_REF_ADDR, size),
+            ("working", ECU_CAL_WORK_ADDR, size),
+        ):
+            if base <= addr and addr + n <= base + length:
+                return kind, addr - base
+        return None
+
+    def read(self, addr: int, ext: int, n: int, out, pos: int) -> bool:
+        where = self._object(addr, n) if ext == XCP_ADDR_EXT else None
+        if where is None:
+            return False
+        kind, offset = where
+        if kind == "state":
+            if not self._state.readable(offset, n):
+                return False
+            data = self._state.read(self.state, offset, n)
+        elif kind == "segment" and self.xcp_page == XCP_CAL_PAGE_REFERENCE:
+            data = self.reference[offset : offset + n]
+        else:
+            data = self.working[offset : offset + n]
+        out[pos : pos + n] = data
+        return True
+
+    def write(self, addr: int, ext: int, data, pos: int, n: int) -> bool:
+        where = self._object(addr, n) if ext == XCP_ADDR_EXT else None
+        if where is None:
+            return False
+        kind, offset = where
+        if kind == "state" or (kind == "segment" and self.xcp_page == XCP_CAL_PAGE_REFERENCE):
+            return False
+        self.working[offset : offset + n] = bytes(data[pos : pos + n])
+        return True
+
+    def set_cal_page(self, segment: int, page: int, mode: int) -> int:
+        """SET_CAL_PAGE: ``page`` for the ECU's and/or XCP's access (``mode`` bits), of segment
+        ``XCP_CAL_SEGMENT`` or of all segments (``XCP_PAGE_MODE_ALL``); 0, or XCP's error code
+        (nothing changed)."""
+        if mode & ~(XCP_PAGE_MODE_ECU | XCP_PAGE_MODE_XCP | XCP_PAGE_MODE_ALL):
+            return XCP_ERR_MODE_NOT_VALID
+        if not (mode & XCP_PAGE_MODE_ALL) and segment >= XCP_CAL_NUM_SEGMENTS:
+            return XCP_ERR_SEGMENT_NOT_VALID
+        if page not in (XCP_CAL_PAGE_REFERENCE, XCP_CAL_PAGE_WORKING):
+            return XCP_ERR_PAGE_NOT_VALID
+        if mode & XCP_PAGE_MODE_ECU:
+            self.ecu_page = page
+        if mode & XCP_PAGE_MODE_XCP:
+            self.xcp_page = page
+        return XCP_ERR_OK
+
+    def get_cal_page(self, segment: int, mode: int) -> int:
+        """GET_CAL_PAGE: the page of ``segment`` for ``mode`` (exactly one of ECU, XCP), or -1."""
+        if segment != XCP_CAL_SEGMENT:
+            return -1
+        if mode == XCP_PAGE_MODE_ECU:
+            return self.ecu_page
+        if mode == XCP_PAGE_MODE_XCP:
+            return self.xcp_page
+        return -1
+
+    def copy_cal_page(self, src_segment: int, src_page: int, dst_segment: int, dst_page: int) -> int:
+        """COPY_CAL_PAGE, only into the working page (the reference page is flash); 0 or XCP's error."""
+        if src_segment != XCP_CAL_SEGMENT or dst_segment != XCP_CAL_SEGMENT:
+            return XCP_ERR_SEGMENT_NOT_VALID
+        if src_page not in (XCP_CAL_PAGE_REFERENCE, XCP_CAL_PAGE_WORKING):
+            return XCP_ERR_PAGE_NOT_VALID
+        if dst_page == XCP_CAL_PAGE_REFERENCE:
+            return XCP_ERR_WRITE_PROTECTED
+        if dst_page != XCP_CAL_PAGE_WORKING:
+            return XCP_ERR_PAGE_NOT_VALID
+        if src_page == XCP_CAL_PAGE_REFERENCE:
+            self.working[:] = self.reference
+        return XCP_ERR_OK
+
+    def ecu_cal_image(self) -> bytes:
+        """The bytes of the page the ECU is to run on (``ecu_page``)."""
+        return self.reference if self.ecu_page == XCP_CAL_PAGE_REFERENCE else bytes(self.working)
