@@ -354,3 +354,118 @@ class PyXcpApp:
     def ecu_cal_image(self) -> bytes:
         """The bytes of the page the ECU is to run on (``ecu_page``)."""
         return self.reference if self.ecu_page == XCP_CAL_PAGE_REFERENCE else bytes(self.working)
+
+
+class XcpAppCtx(ctypes.Structure):
+    """``xcp_app_ctx_t`` (``firmware_c/xcp_app.h``) on the host."""
+
+    _fields_ = [
+        ("state", ctypes.c_void_p),
+        ("reference", ctypes.c_void_p),
+        ("working", ctypes.c_void_p),
+        ("ecu_page", ctypes.c_uint8),
+        ("xcp_page", ctypes.c_uint8),
+    ]
+
+
+def _c_app_signatures(lib) -> None:
+    c = ctypes
+    u8p = c.POINTER(c.c_uint8)
+    for name, argtypes, restype in (
+        ("xcp_app_init", [c.c_void_p, c.c_void_p, c.c_void_p, c.c_void_p], None),
+        ("xcp_app_read", [c.c_void_p, c.c_uint32, c.c_uint8, c.c_uint32, u8p, c.c_uint32], c.c_bool),
+        ("xcp_app_write", [c.c_void_p, c.c_uint32, c.c_uint8, u8p, c.c_uint32, c.c_uint32], c.c_bool),
+        ("xcp_app_set_cal_page", [c.c_void_p, c.c_uint8, c.c_uint8, c.c_uint8], c.c_uint8),
+        ("xcp_app_get_cal_page", [c.c_void_p, c.c_uint8, c.c_uint8], c.c_int32),
+        ("xcp_app_copy_cal_page", [c.c_void_p, c.c_uint8, c.c_uint8, c.c_uint8, c.c_uint8], c.c_uint8),
+        ("xcp_app_ecu_cal", [c.c_void_p], c.c_void_p),
+    ):
+        fn = getattr(lib, name)
+        fn.argtypes = argtypes
+        fn.restype = restype
+
+
+class CXcpApp:
+    """The C app (``firmware_c/xcp_app.c``) of the host library on a state of :class:`~hil.twin.build.CTwin`,
+    with :class:`PyXcpApp`'s interface: the library maps the target's addresses onto its objects."""
+
+    def __init__(self, twin, state) -> None:
+        self.lib = twin.lib
+        _c_app_signatures(self.lib)
+        self.state = state
+        self.working = (ctypes.c_uint32 * ((twin.sizeof("ecu_cal_t") + 3) // 4))()
+        self.ctx = XcpAppCtx()
+        self.lib.xcp_app_init(ctypes.byref(self.ctx), ctypes.byref(state), state.cal, self.working)
+
+    def read(self, addr: int, ext: int, n: int, out, pos: int) -> bool:
+        buf = (ctypes.c_uint8 * max(n, 1))()
+        ok = bool(self.lib.xcp_app_read(ctypes.byref(self.ctx), addr, ext, n, buf, 0))
+        if ok:
+            out[pos : pos + n] = bytes(buf)[:n]
+        return ok
+
+    def write(self, addr: int, ext: int, data, pos: int, n: int) -> bool:
+        buf = (ctypes.c_uint8 * max(n, 1)).from_buffer_copy(
+            bytes(data[pos : pos + n]).ljust(max(n, 1), b"\0")
+        )
+        return bool(self.lib.xcp_app_write(ctypes.byref(self.ctx), addr, ext, buf, 0, n))
+
+    def set_cal_page(self, segment: int, page: int, mode: int) -> int:
+        return self.lib.xcp_app_set_cal_page(ctypes.byref(self.ctx), segment, page, mode)
+
+    def get_cal_page(self, segment: int, mode: int) -> int:
+        return self.lib.xcp_app_get_cal_page(ctypes.byref(self.ctx), segment, mode)
+
+    def copy_cal_page(self, src_segment: int, src_page: int, dst_segment: int, dst_page: int) -> int:
+        return self.lib.xcp_app_copy_cal_page(
+            ctypes.byref(self.ctx), src_segment, src_page, dst_segment, dst_page
+        )
+
+
+class PilXcpApp:
+    """The C app on the emulated Cortex-M4 (``pil_xcp_*`` of the harness) of a :class:`~hil.twin.pil.PilTwin`
+    whose :meth:`~hil.twin.pil.PilTwin.ecu_init` ran, with :class:`PyXcpApp`'s interface."""
+
+    def __init__(self, target) -> None:
+        self.target = target
+        self.buf_max = target.symbols["pil_xcp_buf"][1]
+        target._run("pil_xcp_init")
+
+    def _args(self, *values: int) -> None:
+        self.target.uc.mem_write(self.target._addr("pil_xcp_args"), bytes(v & 0xFF for v in values))
+
+    def _set(self, addr: int, ext: int, n: int) -> None:
+        if n > self.buf_max:
+            raise ValueError(f"{n} bytes in one access, the harness buffer holds {self.buf_max}")
+        self.target._write_u32("pil_xcp_addr", addr & 0xFFFFFFFF)
+        self.target.uc.mem_write(self.target._addr("pil_xcp_ext"), bytes([ext & 0xFF]))
+        self.target._write_u32("pil_xcp_n", n)
+
+    def read(self, addr: int, ext: int, n: int, out, pos: int) -> bool:
+        self._set(addr, ext, n)
+        self.target._run("pil_xcp_read")
+        ok = self.target._read_i32("pil_xcp_ret") == 1
+        if ok:
+            out[pos : pos + n] = self.target._read("pil_xcp_buf", n)
+        return ok
+
+    def write(self, addr: int, ext: int, data, pos: int, n: int) -> bool:
+        self._set(addr, ext, n)
+        self.target.uc.mem_write(self.target._addr("pil_xcp_buf"), bytes(data[pos : pos + n]))
+        self.target._run("pil_xcp_write")
+        return self.target._read_i32("pil_xcp_ret") == 1
+
+    def set_cal_page(self, segment: int, page: int, mode: int) -> int:
+        self._args(segment, page, mode)
+        self.target._run("pil_xcp_set_cal_page")
+        return self.target._read_i32("pil_xcp_ret")
+
+    def get_cal_page(self, segment: int, mode: int) -> int:
+        self._args(segment, mode)
+        self.target._run("pil_xcp_get_cal_page")
+        return self.target._read_i32("pil_xcp_ret")
+
+    def copy_cal_page(self, src_segment: int, src_page: int, dst_segment: int, dst_page: int) -> int:
+        self._args(src_segment, src_page, dst_segment, dst_page)
+        self.target._run("pil_xcp_copy_cal_page")
+        return self.target._read_i32("pil_xcp_ret")
