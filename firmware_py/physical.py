@@ -37,7 +37,7 @@ from firmware_py.messages import (
 VELOCITY = ("m/s", VELOCITY_LSB_UM_PER_S, 1_000_000)  # 500 um/s: the sensor frames' LSB
 FORCE = ("N", 1, 1000)  # mN
 CURRENT = ("A", CURRENT_LSB_MA, 1000)  # mA
-DAMPING = ("N.s/m", 1_000_000, 1000 * VELOCITY_LSB_UM_PER_S)  # mN per velocity LSB
+DAMPING = ("N.s/m", 1000, VELOCITY_LSB_UM_PER_S)  # mN per velocity LSB: 1e-3 N / (500e-6 m/s)
 TICKS = ("ms", 1, 1)  # 1 ms task runs
 TRAVEL = ("mm", 1, 1000)  # um
 ACCEL_G = ("g", 1, ACCEL_LSB_PER_G)  # accelerometer counts
@@ -52,7 +52,7 @@ THROTTLE = ("%", THROTTLE_LSB_PERMILLE, 10)
 Q8 = ("1", 1, 1 << 8)
 Q16 = ("1", 1, 1 << 16)
 Q24 = ("1", 1, 1 << 24)
-DAMPING_Q8 = ("N.s/m", 1_000_000, (1000 * VELOCITY_LSB_UM_PER_S) << 8)  # q8 of mN per velocity LSB
+DAMPING_Q8 = ("N.s/m", 1000, VELOCITY_LSB_UM_PER_S << 8)  # q8 of mN per velocity LSB
 
 #: ecu_state_t's scaled fields, by designator.
 STATE_SCALING = {

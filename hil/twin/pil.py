@@ -16,7 +16,8 @@ With ``count_instructions=True`` a unicorn code hook counts the instructions of 
 measures the production call: the harness then passes ``NULL`` for the trace
 (``pil_trace_on = 0``), so the test hook's copies and the current generator's trace
 intermediates are not counted, and :meth:`PilTwin.fields` holds no trace.
-:func:`elf_sections` reads ``.text``, ``.rodata``, ``.data`` and ``.bss`` with pyelftools,
+:func:`elf_sections` reads ``.text``, ``.rodata``, ``.ecu_cal``, ``.data``, ``.bss`` and ``.xcp_ram`` (the
+XCP window at its fixed address, ``firmware_py/xcp_map.py``) with pyelftools,
 and :func:`elf_breakdown` splits them into the firmware, the harness and compiler-rt.
 """
 
@@ -117,7 +118,7 @@ def elf_symbols(path: Path) -> dict:
 
 
 def elf_sections(path: Path) -> dict:
-    """Sizes in bytes of ``.text``, ``.rodata``, ``.data`` and ``.bss`` (0 when absent)."""
+    """Sizes in bytes of the :data:`SECTIONS` (0 when absent)."""
     elf = _elf(path)
     try:
         return {
