@@ -1,6 +1,7 @@
 """The A2L and the memory map: pya2l reads the committed file back, the Cortex-M4 ELF (symbols and
 DWARF) has every object and member where the file says, and the three ECU forms (the Python
-firmware's image, the host C library, the emulated Cortex-M4) answer every access alike."""
+firmware's image, the host C library, also under UBSan, and the emulated Cortex-M4) answer every
+access alike."""
 
 from __future__ import annotations
 
@@ -355,21 +356,25 @@ def test_the_elf_symbols_are_at_the_map_addresses(elf, tree):
 
 
 def _three_forms(c_build_dir, set_name: str, calibration_name: str):
-    """The Python, host C and Cortex-M4 ECUs on one calibration after ``TICKS`` ticks of a golden
-    vector set, each with its XCP app; and the emulator."""
+    """The Python, host C (plain and under UBSan) and Cortex-M4 ECUs on one calibration after
+    ``TICKS`` ticks of a golden vector set, each with its XCP app; and the emulator."""
     calibration = load_calibration(calibration_name)
     rows = vectors.read_csv(vectors.set_dir(set_name) / vectors.TICKS_FILE)
     stream = [vectors.parse_frames(row["rx"]) for row in rows[:TICKS]]
     py_state = ecu_init(calibration.block)
     twin = build.load_host(c_build_dir, calibration_dir=calibration.c_dir)
     c_state = twin.ecu_init()  # on the library's flash block ECU_CAL: the calibration's
+    ubsan = build.load_host(c_build_dir, sanitize=True, calibration_dir=calibration.c_dir)
+    ubsan_state = ubsan.ecu_init()
     target = pil.PilTwin(pil.build_pil_elf(c_build_dir, calibration.c_dir))
     m4_state = target.ecu_init()
     for frames in stream:
         ecu_step(py_state, frames)
         twin.ecu_step(c_state, frames)
+        ubsan.ecu_step(ubsan_state, frames)
         target.ecu_step(m4_state, frames)
-    return [PyXcpApp(py_state), CXcpApp(twin, c_state), PilXcpApp(target)], target, calibration
+    apps = [PyXcpApp(py_state), CXcpApp(twin, c_state), CXcpApp(ubsan, ubsan_state), PilXcpApp(target)]
+    return apps, target, calibration
 
 
 def _read_all(apps, addr: int, n: int) -> list:
@@ -388,20 +393,20 @@ def test_the_three_forms_answer_every_upload_alike(c_build_dir, set_name, calibr
     for f in fields("ecu_state_t"):
         answers = _read_all(apps, xcp_map.ECU_STATE_ADDR + f.offset, f.size)
         if f.is_pointer:  # an address of the target's: refused by every form
-            assert answers == [(False, None)] * 3, f.name
+            assert answers == [(False, None)] * len(apps), f.name
             continue
         memory = bytes(target.uc.mem_read(xcp_map.ECU_STATE_ADDR + f.offset, f.size))
-        assert answers == [(True, memory)] * 3, f.name
+        assert answers == [(True, memory)] * len(apps), f.name
     for run in runs("ecu_state_t"):  # whole ranges, their padding included
         for at in range(run.offset, run.offset + run.length, CHUNK):
             n = min(CHUNK, run.offset + run.length - at)
             memory = bytes(target.uc.mem_read(xcp_map.ECU_STATE_ADDR + at, n))
-            assert _read_all(apps, xcp_map.ECU_STATE_ADDR + at, n) == [(True, memory)] * 3
+            assert _read_all(apps, xcp_map.ECU_STATE_ADDR + at, n) == [(True, memory)] * len(apps)
     image = bytes(ecu_cal_image(calibration.block))
     for base in (xcp_map.ECU_CAL_REF_ADDR, xcp_map.ECU_CAL_WORK_ADDR):
         for at in range(0, len(image), CHUNK):
             n = min(CHUNK, len(image) - at)
-            assert _read_all(apps, base + at, n) == [(True, image[at : at + n])] * 3
+            assert _read_all(apps, base + at, n) == [(True, image[at : at + n])] * len(apps)
     memory = bytes(target.uc.mem_read(xcp_map.ECU_CAL_WORK_ADDR, len(image)))
     assert memory == image  # the working page is at its address on the target
     size = target_size("ecu_state_t")
@@ -412,7 +417,7 @@ def test_the_three_forms_answer_every_upload_alike(c_build_dir, set_name, calibr
         (xcp_map.ECU_CAL_WORK_ADDR + len(image), 1),
         (0x1000_0000, 4),
     ):
-        assert _read_all(apps, addr, n) == [(False, None)] * 3, hex(addr)
+        assert _read_all(apps, addr, n) == [(False, None)] * len(apps), hex(addr)
     for app in apps:
         assert not app.read(xcp_map.ECU_STATE_ADDR + 4, 1, 1, bytearray(1), 0)  # another extension
 
@@ -446,7 +451,7 @@ def test_pages_and_downloads_alike(c_build_dir):
         expected = want if page == work else image
         for at in range(0, len(image), CHUNK):
             n = min(CHUNK, len(image) - at)
-            assert _read_all(apps, base + at, n) == [(True, expected[at : at + n])] * 3
+            assert _read_all(apps, base + at, n) == [(True, expected[at : at + n])] * len(apps)
     assert apps[0].ecu_cal_image() == want
     lib = apps[1].lib
     cal = lib.xcp_app_ecu_cal(ctypes.byref(apps[1].ctx))
@@ -454,10 +459,9 @@ def test_pages_and_downloads_alike(c_build_dir):
     assert bytes(target.uc.mem_read(xcp_map.ECU_CAL_WORK_ADDR, len(image))) == want
     for app in apps:
         assert app.copy_cal_page(seg, ref, seg, work) == XCP_ERR_OK
-    assert (
-        _read_all(apps, xcp_map.ECU_CAL_WORK_ADDR + gain.offset, 4)
-        == [(True, image[gain.offset : gain.offset + 4])] * 3
-    )
+    assert _read_all(apps, xcp_map.ECU_CAL_WORK_ADDR + gain.offset, 4) == [
+        (True, image[gain.offset : gain.offset + 4])
+    ] * len(apps)
 
 
 # --- hil a2l ----------------------------------------------------------------------------------
