@@ -181,6 +181,15 @@ def test_every_characteristic_is_a_field_of_the_block_at_its_address(tree):
         assert size <= f.size, name
 
 
+def test_the_groups_hold_every_object(tree):
+    module, _ = tree
+    groups = {g.GroupName.Value: g for g in module.GROUP}
+    measurements = [i.Value for i in groups["ecu_state"].REF_MEASUREMENT.Identifier]
+    assert measurements == [m.Name.Value for m in module.MEASUREMENT]
+    characteristics = {i.Value for i in groups["ecu_cal"].REF_CHARACTERISTIC.Identifier}
+    assert characteristics == {c.Name.Value for c in [*module.CHARACTERISTIC, *module.AXIS_PTS]}
+
+
 def test_the_compu_methods_are_the_scalings(tree):
     module, _ = tree
     methods = {m.Name.Value: m for m in module.COMPU_METHOD}

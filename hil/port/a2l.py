@@ -19,6 +19,7 @@
   fields (``format_version``, the maxima and counts, ``cal_id``) are ``READ_ONLY``.
 * ``COMPU_METHOD``: ``RAT_FUNC`` per scaling of ``firmware_py/physical.py`` (raw = phys * den /
   num), ``IDENTICAL`` for raw fields, ``TAB_VERB`` on ``COMPU_VTAB`` ``ecu_state`` for the state.
+* ``GROUP``: ``ecu_state`` (every measurement) and ``ecu_cal`` (every characteristic and axis).
 * ``IF_DATA XCP``: the protocol layer, DAQ with the "1ms" event, PAG, and XCP on CAN FD with
   the identifiers of ``firmware_py/messages.py`` and the bus's bit rates (``hil/bus/load.py``);
   an ``A2ML`` block declares exactly the IF_DATA written here, a subset of the ASAM XCP AML's
@@ -370,6 +371,29 @@ def _if_data_module() -> list[str]:
     ]
 
 
+def _names(lines, keywords) -> list[str]:
+    out = []
+    for line in lines:
+        words = line.split()
+        if len(words) > 2 and words[0] == "/begin" and words[1] in keywords:
+            out.append(words[2])
+    return out
+
+
+def _groups(measurements, characteristics) -> list[str]:
+    """Two root groups, the state's measurements and the block's characteristics (a tool's tree)."""
+    out = ['    /begin GROUP ecu_state "ecu_state_t: the measurements" ROOT', "      /begin REF_MEASUREMENT"]
+    out += [f"        {name}" for name in _names(measurements, ("MEASUREMENT",))]
+    out += ["      /end REF_MEASUREMENT", "    /end GROUP"]
+    out += [
+        '    /begin GROUP ecu_cal "ecu_cal_t: the calibration block" ROOT',
+        "      /begin REF_CHARACTERISTIC",
+    ]
+    out += [f"        {name}" for name in _names(characteristics, ("CHARACTERISTIC", "AXIS_PTS"))]
+    out += ["      /end REF_CHARACTERISTIC", "    /end GROUP"]
+    return out
+
+
 def _mod_par(cal_size: int, state_size: int) -> list[str]:
     ref, work = xcp_map.ECU_CAL_REF_ADDR, xcp_map.ECU_CAL_WORK_ADDR
     seg = xcp_map.XCP_CAL_SEGMENT
@@ -441,6 +465,7 @@ def a2l_text(block: EcuCal, calibration_name: str) -> str:
         *characteristics,
         *compu.blocks(),
         *_record_layouts(layouts),
+        *_groups(measurements, characteristics),
         "  /end MODULE",
         "/end PROJECT",
         "",
