@@ -9,6 +9,8 @@ import ctypes
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from firmware_py import physical, xcp_map
 from firmware_py.ecu import ecu_init, ecu_step
@@ -493,3 +495,53 @@ def test_hil_a2l_writes_the_file_and_never_overwrites_anothers(tmp_path, capsys)
     assert hil_main(["a2l", "--out", str(tmp_path / "x.a2l"), "--calibration", "nope"]) == 2
     assert not (tmp_path / "x.a2l").exists()
     assert hil_main(["a2l", "--out", str(tmp_path)]) == 2
+
+
+@pytest.fixture(scope="module")
+def forms(c_build_dir):
+    return _three_forms(c_build_dir, "roll", "paper")
+
+
+_REGIONS = (xcp_map.ECU_STATE_ADDR, xcp_map.ECU_CAL_REF_ADDR, xcp_map.ECU_CAL_WORK_ADDR)
+_op = st.one_of(
+    st.tuples(
+        st.just("read"),
+        st.sampled_from(_REGIONS),
+        st.integers(-8, 3700),
+        st.integers(0, 64),
+        st.sampled_from((0, 0, 0, 1)),
+    ),
+    st.tuples(st.just("write"), st.sampled_from(_REGIONS), st.integers(-8, 3700), st.binary(max_size=64)),
+    st.tuples(
+        st.just("page"), st.integers(0, 2), st.integers(0, 2), st.sampled_from((1, 2, 3, 4, 0x81, 0x82))
+    ),
+    st.tuples(st.just("copy"), st.integers(0, 1), st.integers(0, 2), st.integers(0, 1), st.integers(0, 2)),
+)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(ops=st.lists(_op, max_size=12))
+def test_random_accesses_alike(forms, ops):
+    """Random streams of uploads, downloads and page calls (hypothesis): every form answers alike."""
+    apps, _target, _calibration = forms
+    for app in apps:  # a known start: reference page for both, the working page the reference's copy
+        app.set_cal_page(0, 0, XCP_PAGE_MODE_ECU | XCP_PAGE_MODE_XCP | XCP_PAGE_MODE_ALL)
+        app.copy_cal_page(0, 0, 0, 1)
+    for op in ops:
+        if op[0] == "read":
+            _kind, base, offset, n, ext = op
+            answers = []
+            for app in apps:
+                buf = bytearray(n)
+                ok = app.read((base + offset) & 0xFFFFFFFF, ext, n, buf, 0)
+                answers.append((ok, bytes(buf) if ok else None))
+        elif op[0] == "write":
+            _kind, base, offset, data = op
+            answers = [app.write((base + offset) & 0xFFFFFFFF, 0, data, 0, len(data)) for app in apps]
+        elif op[0] == "page":
+            answers = [
+                (app.set_cal_page(*op[1:]), app.get_cal_page(op[1], XCP_PAGE_MODE_XCP)) for app in apps
+            ]
+        else:
+            answers = [app.copy_cal_page(*op[1:]) for app in apps]
+        assert answers.count(answers[0]) == len(answers), (op, answers)
