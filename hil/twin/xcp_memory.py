@@ -220,36 +220,67 @@ def field_bytes(obj, f: Field) -> bytes:
 
 
 class StateImage:
-    """Readable bytes of a live :class:`~firmware_py.ecu.EcuState` in ``ecu_state_t``'s target layout."""
+    """Readable bytes of a live :class:`~firmware_py.ecu.EcuState` in ``ecu_state_t``'s target layout.
+
+    A read looks up the fields it overlaps (bisection) and encodes only their elements in it,
+    so a DAQ entry of a few bytes costs a few microseconds.
+    """
 
     def __init__(self) -> None:
         self.size = target_size(EcuState.C_TYPE_NAME)
         self.runs = runs(EcuState.C_TYPE_NAME)
         self.fields = [f for f in fields(EcuState.C_TYPE_NAME) if not f.is_pointer]
         self._offsets = [f.offset for f in self.fields]
+        self._entries = [
+            (
+                f.offset,
+                f.offset + f.size,
+                f.path,
+                f.element_size,
+                (1 << (8 * f.element_size)) - 1,
+                f.dims,
+            )
+            for f in self.fields
+        ]
+        mask = bytearray(self.size)
+        for run in self.runs:
+            mask[run.offset : run.offset + run.length] = b"\1" * run.length
+        self._readable = bytes(mask)
 
     def readable(self, offset: int, n: int) -> bool:
         """Every byte of ``[offset, offset + n)`` is in a run."""
-        at, end = offset, offset + n
-        for run in self.runs:
-            if run.offset <= at < run.offset + run.length:
-                at = min(end, run.offset + run.length)
-                if at == end:
-                    return True
-        return n == 0
+        if offset < 0 or offset + n > self.size:
+            return False
+        return self._readable.find(0, offset, offset + n) < 0
 
     def read(self, state: EcuState, offset: int, n: int) -> bytes:
         """``n`` bytes from ``offset`` (the caller checked :meth:`readable`); padding reads 0."""
         out = bytearray(n)
+        end = offset + n
+        entries = self._entries
         i = max(bisect.bisect_right(self._offsets, offset) - 1, 0)
-        while i < len(self.fields) and self.fields[i].offset < offset + n:
-            f = self.fields[i]
-            if f.offset + f.size > offset:
-                data = field_bytes(state, f)
-                lo = max(offset, f.offset)
-                hi = min(offset + n, f.offset + f.size)
-                out[lo - offset : hi - offset] = data[lo - f.offset : hi - f.offset]
+        while i < len(entries) and entries[i][0] < end:
+            f_off, f_end, path, size, mask, dims = entries[i]
             i += 1
+            if f_end <= offset:
+                continue
+            value = state
+            for step in path:
+                value = value[step] if isinstance(step, int) else getattr(value, step)
+            lo = max(offset, f_off)
+            hi = min(end, f_end)
+            first = (lo - f_off) // size
+            last = (hi - f_off + size - 1) // size
+            if not dims:
+                elements = (value,)
+            elif len(dims) == 1:
+                elements = value[first:last]
+            else:  # a 2-D C array, row-major: element k is [k // columns][k % columns]
+                columns = dims[1]
+                elements = [value[k // columns][k % columns] for k in range(first, last)]
+            chunk = b"".join((int(v) & mask).to_bytes(size, "little") for v in elements)
+            base = f_off + first * size
+            out[lo - offset : hi - offset] = chunk[lo - base : hi - base]
         return bytes(out)
 
 
@@ -272,15 +303,16 @@ class PyXcpApp:
         self.ecu_page = XCP_CAL_PAGE_REFERENCE
         self.xcp_page = XCP_CAL_PAGE_REFERENCE
         self._state = StateImage()
-
-    def _object(self, addr: int, n: int):
-        """``(kind, offset)`` of the object holding ``[addr, addr + n)``, or None."""
         size = len(self.reference)
-        for kind, base, length in (
+        self._objects = (
             ("state", ECU_STATE_ADDR, self._state.size),
             ("segment", ECU_CAL_REF_ADDR, size),
             ("working", ECU_CAL_WORK_ADDR, size),
-        ):
+        )
+
+    def _object(self, addr: int, n: int):
+        """``(kind, offset)`` of the object holding ``[addr, addr + n)``, or None."""
+        for kind, base, length in self._objects:
             if base <= addr and addr + n <= base + length:
                 return kind, addr - base
         return None
