@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from firmware_py import physical, xcp_map
 from firmware_py.ecu import ecu_init, ecu_step
-from firmware_py.ecu_cal import EcuCal, ecu_cal_image
+from firmware_py.ecu_cal import ECU_INIT_E_CAL_CRC, EcuCal, ecu_cal_check, ecu_cal_image
 from hil.cli.main import main as hil_main
 from hil.errors import InputError
 from hil.port import a2l, vectors, xcp_map_c
@@ -32,6 +32,7 @@ from hil.twin.xcp_memory import (
     CXcpApp,
     PilXcpApp,
     PyXcpApp,
+    block_of_image,
     fields,
     runs,
     target_size,
@@ -95,6 +96,18 @@ def test_the_objects_fit_their_rooms_and_the_scalings_name_fields():
         den > 0 and num > 0
         for _u, num, den in (*physical.STATE_SCALING.values(), *physical.CAL_SCALING.values())
     )
+
+
+@pytest.mark.parametrize("name", ["paper", "vehicle"])
+def test_a_page_image_gives_its_block_back(name):
+    block = load_calibration(name).block
+    image = bytes(ecu_cal_image(block))
+    again = block_of_image(image)
+    assert bytes(ecu_cal_image(again)) == image
+    assert ecu_cal_check(again) == 0
+    assert again.force_mn == block.force_mn and again.plane_gain == block.plane_gain
+    with pytest.raises(ValueError, match="B page"):
+        block_of_image(image[:-1])
 
 
 def test_a_block_of_other_maxima_is_refused():
@@ -464,6 +477,10 @@ def test_pages_and_downloads_alike(c_build_dir):
             n = min(CHUNK, len(image) - at)
             assert _read_all(apps, base + at, n) == [(True, expected[at : at + n])] * len(apps)
     assert apps[0].ecu_cal_image() == want
+    block = block_of_image(want)  # the block the Python ECU would run on: the new gain, a stale CRC
+    assert block.skyhook_gain_rel_mn_per_lsb == calibration.block.skyhook_gain_rel_mn_per_lsb + 7
+    assert bytes(ecu_cal_image(block)) == want
+    assert ecu_cal_check(block) == ECU_INIT_E_CAL_CRC
     lib = apps[1].lib
     cal = lib.xcp_app_ecu_cal(ctypes.byref(apps[1].ctx))
     assert ctypes.string_at(cal, len(image)) == want  # the C app hands the ECU its working page

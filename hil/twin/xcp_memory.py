@@ -384,8 +384,42 @@ class PyXcpApp:
         return XCP_ERR_OK
 
     def ecu_cal_image(self) -> bytes:
-        """The bytes of the page the ECU is to run on (``ecu_page``)."""
+        """The bytes of the page the ECU is to run on (``ecu_page``; :func:`block_of_image` makes
+        the block of them)."""
         return self.reference if self.ecu_page == XCP_CAL_PAGE_REFERENCE else bytes(self.working)
+
+
+def block_of_image(image) -> EcuCal:
+    """The :class:`~firmware_py.ecu_cal.EcuCal` whose image (``ecu_cal_image``) is ``image``, a
+    page of the default build's layout: what the Python ECU runs on when its page is the
+    working page. The stored CRC is kept as it is (``ecu_init`` checks it). :class:`ValueError`
+    when the image is not of that size or its counts exceed its maxima."""
+    struct_t = ctypes_struct(EcuCal.C_TYPE_NAME, ctypes.c_uint32)
+    if len(image) != ctypes.sizeof(struct_t):
+        raise ValueError(f"a {len(image)} B page, ecu_cal_t is {ctypes.sizeof(struct_t)} B")
+    raw = struct_t.from_buffer_copy(bytes(image))
+    nv, nc = raw.num_velocity, raw.num_curves
+    if nv > raw.max_velocity or nc > raw.max_curves or nv > len(raw.velocity_raw) or nc > len(raw.current_ma):
+        raise ValueError(f"counts {nv} x {nc} above the page's maxima")
+    values = {}
+    for name in EcuCal.C_TYPES:
+        if name in ("num_velocity", "num_curves", "velocity_raw", "current_ma", "force_mn", "name"):
+            continue
+        value = getattr(raw, name)
+        dims = _dims(EcuCal.C_TYPES[name])
+        if len(dims) == 2:  # the ctypes view is flat, row-major
+            value = [list(value[r * dims[1] : (r + 1) * dims[1]]) for r in range(dims[0])]
+        elif dims:
+            value = list(value)
+        values[name] = value
+    forces = list(raw.force_mn)
+    return EcuCal(
+        name=bytes(raw.name),
+        velocity_raw=list(raw.velocity_raw)[:nv],
+        current_ma=list(raw.current_ma)[:nc],
+        force_mn=[forces[k * nv : (k + 1) * nv] for k in range(nc)],  # packed: row k at k * num_velocity
+        **values,
+    )
 
 
 class XcpAppCtx(ctypes.Structure):
