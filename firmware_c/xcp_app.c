@@ -6,6 +6,8 @@
 
 const xcp_run_t XCP_STATE_RUNS[XCP_STATE_NUM_RUNS] = XCP_STATE_RUNS_INIT;
 
+const uint8_t XCP_APP_A2L_NAME[XCP_APP_A2L_NAME_LENGTH + 1u] = XCP_ID_A2L_NAME;
+
 #define XCP_APP_OBJ_NONE 0u
 #define XCP_APP_OBJ_STATE 1u
 #define XCP_APP_OBJ_SEGMENT 2u
@@ -86,40 +88,58 @@ void xcp_app_init(xcp_app_ctx_t *ctx, const ecu_state_t *state, const ecu_cal_t 
     }
 }
 
-bool xcp_app_read(void *ctx, uint32_t addr, uint8_t ext, uint32_t n, uint8_t *out, uint32_t pos)
+uint8_t xcp_app_read(void *ctx, uint32_t addr, uint8_t ext, uint32_t n, uint8_t *out)
 {
     const xcp_app_ctx_t *app = (const xcp_app_ctx_t *)ctx;
     uint32_t offset = 0u;
     const uint32_t kind = (ext == XCP_ADDR_EXT) ? object_of(addr, n, &offset) : XCP_APP_OBJ_NONE;
-    bool ok = true;
-    if ((app == NULL) || (out == NULL) || (kind == XCP_APP_OBJ_NONE)) {
-        ok = false;
+    uint8_t ok = 1u;
+    if ((app == NULL) || (out == NULL)) {
+        ok = 0u;
+    } else if (ext == XCP_ADDR_EXT_ID) {
+        ok = ((n <= XCP_APP_A2L_NAME_LENGTH) && (addr <= (XCP_APP_A2L_NAME_LENGTH - n))) ? 1u : 0u;
+        if (ok != 0u) {
+            copy_bytes(out, &XCP_APP_A2L_NAME[addr], n);
+        }
+    } else if (kind == XCP_APP_OBJ_NONE) {
+        ok = 0u;
     } else if (kind == XCP_APP_OBJ_STATE) {
-        ok = state_readable(offset, n);
-        if (ok) {
-            state_read(app->state, offset, n, &out[pos]);
+        ok = state_readable(offset, n) ? 1u : 0u;
+        if (ok != 0u) {
+            state_read(app->state, offset, n, out);
         }
     } else if ((kind == XCP_APP_OBJ_SEGMENT) && (app->xcp_page == (uint8_t)XCP_CAL_PAGE_REFERENCE)) {
-        copy_bytes(&out[pos], (const uint8_t *)app->reference + offset, n);
+        copy_bytes(out, (const uint8_t *)app->reference + offset, n);
     } else {
-        copy_bytes(&out[pos], (const uint8_t *)app->working + offset, n);
+        copy_bytes(out, (const uint8_t *)app->working + offset, n);
     }
     return ok;
 }
 
-bool xcp_app_write(void *ctx, uint32_t addr, uint8_t ext, const uint8_t *data, uint32_t pos, uint32_t n)
+uint8_t xcp_app_write(void *ctx, uint32_t addr, uint8_t ext, const uint8_t *data, uint32_t n)
 {
     xcp_app_ctx_t *app = (xcp_app_ctx_t *)ctx;
     uint32_t offset = 0u;
     const uint32_t kind = (ext == XCP_ADDR_EXT) ? object_of(addr, n, &offset) : XCP_APP_OBJ_NONE;
-    bool ok = false;
+    uint8_t ok = 0u;
     if ((app != NULL) && (data != NULL) &&
         ((kind == XCP_APP_OBJ_WORKING) ||
          ((kind == XCP_APP_OBJ_SEGMENT) && (app->xcp_page == (uint8_t)XCP_CAL_PAGE_WORKING)))) {
-        copy_bytes((uint8_t *)app->working + offset, &data[pos], n);
-        ok = true;
+        copy_bytes((uint8_t *)app->working + offset, data, n);
+        ok = 1u;
     }
     return ok;
+}
+
+uint32_t xcp_app_get_id(void *ctx, uint8_t id_type, uint32_t *addr, uint8_t *ext)
+{
+    uint32_t length = 0u;
+    if ((ctx != NULL) && (addr != NULL) && (ext != NULL) && (id_type == XCP_ID_TYPE_A2L_NAME)) {
+        *addr = 0u;
+        *ext = (uint8_t)XCP_ADDR_EXT_ID;
+        length = XCP_APP_A2L_NAME_LENGTH;
+    }
+    return length;
 }
 
 uint8_t xcp_app_set_cal_page(void *ctx, uint8_t segment, uint8_t page, uint8_t mode)

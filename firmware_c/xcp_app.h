@@ -8,7 +8,8 @@
  * a pointer into the caller's objects: ECU_STATE_ADDR the ECU state (read only, and only its
  * ranges without a pointer, XCP_STATE_RUNS), ECU_CAL_REF_ADDR the calibration segment (the page
  * selected for XCP access: the reference block, read only, or the working page), ECU_CAL_WORK_ADDR
- * the working page (read and write). An access lies within one object. On the Cortex-M4 the
+ * the working page (read and write); extension XCP_ADDR_EXT_ID from 0 the identification of GET_ID
+ * (the A2L file's name). An access lies within one object. On the Cortex-M4 the
  * objects are at those addresses (the linker script's .xcp_ram and .ecu_cal), so the pointer is
  * the address; the host library maps the target's addresses and offsets onto its own objects.
  * Nothing is allocated: the context is the caller's.
@@ -44,6 +45,10 @@ typedef struct {
 /** @brief The ranges of ecu_state_t that XCP reads (XCP_STATE_RUNS_INIT). */
 extern const xcp_run_t XCP_STATE_RUNS[XCP_STATE_NUM_RUNS];
 
+/** @brief The identification of GET_ID type 1: the A2L file's name (its NUL not part of it). */
+#define XCP_APP_A2L_NAME_LENGTH ((uint32_t)(sizeof(XCP_ID_A2L_NAME) - 1u))
+extern const uint8_t XCP_APP_A2L_NAME[XCP_APP_A2L_NAME_LENGTH + 1u];
+
 /** @brief The app's context: the caller's objects and the pages selected. */
 typedef struct {
     const ecu_state_t *state;
@@ -56,11 +61,14 @@ typedef struct {
 /** @brief Both pages the reference, the working page a copy of it (nothing for a NULL pointer). */
 void xcp_app_init(xcp_app_ctx_t *ctx, const ecu_state_t *state, const ecu_cal_t *reference, ecu_cal_t *working);
 
-/** @brief out[pos..pos+n) = the n bytes at addr; false (nothing written) when not readable. */
-bool xcp_app_read(void *ctx, uint32_t addr, uint8_t ext, uint32_t n, uint8_t *out, uint32_t pos);
+/* The functions below have the signatures of the XCP slave's application table (xcp_app_t of
+ * xcp.h: ctx is an xcp_app_ctx_t), so the table takes them as they are. */
 
-/** @brief The n bytes at addr = data[pos..pos+n); false (nothing written) when not writable. */
-bool xcp_app_write(void *ctx, uint32_t addr, uint8_t ext, const uint8_t *data, uint32_t pos, uint32_t n);
+/** @brief out[0..n) = the n bytes at addr (extension ext): 1, or 0 (nothing written) when not readable. */
+uint8_t xcp_app_read(void *ctx, uint32_t addr, uint8_t ext, uint32_t n, uint8_t *out);
+
+/** @brief The n bytes at addr = data[0..n): 1, or 0 (nothing written) when not writable. */
+uint8_t xcp_app_write(void *ctx, uint32_t addr, uint8_t ext, const uint8_t *data, uint32_t n);
 
 /** @brief SET_CAL_PAGE: XCP_APP_OK or the XCP error (nothing changed). */
 uint8_t xcp_app_set_cal_page(void *ctx, uint8_t segment, uint8_t page, uint8_t mode);
@@ -71,6 +79,10 @@ int32_t xcp_app_get_cal_page(void *ctx, uint8_t segment, uint8_t mode);
 /** @brief COPY_CAL_PAGE, into the working page only: XCP_APP_OK or the XCP error. */
 uint8_t xcp_app_copy_cal_page(void *ctx, uint8_t src_segment, uint8_t src_page, uint8_t dst_segment,
                               uint8_t dst_page);
+
+/** @brief GET_ID: the length of the identification of id_type (XCP_ID_TYPE_A2L_NAME: XCP_ID_A2L_NAME,
+ *         at *addr 0 in extension XCP_ADDR_EXT_ID), 0 for any other type. */
+uint32_t xcp_app_get_id(void *ctx, uint8_t id_type, uint32_t *addr, uint8_t *ext);
 
 /** @brief The block of the page the ECU is to run on (ecu_page). */
 const ecu_cal_t *xcp_app_ecu_cal(const xcp_app_ctx_t *ctx);

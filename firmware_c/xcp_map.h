@@ -15,6 +15,8 @@
 #include "fw_types.h"
 
 #define XCP_ADDR_EXT 0x0u
+#define XCP_ADDR_EXT_ID 0x1u
+#define XCP_ID_TYPE_A2L_NAME 0x1u
 #define XCP_RAM_ORIGIN 0x20018000u
 #define XCP_RAM_LENGTH 0x4000u
 #define ECU_STATE_ADDR 0x20018000u
@@ -29,6 +31,7 @@
 #define XCP_CAL_PAGE_REFERENCE 0x0u
 #define XCP_CAL_PAGE_WORKING 0x1u
 #define XCP_CAL_NUM_PAGES 0x2u
+#define XCP_ID_A2L_NAME "ecu"
 
 #define XCP_STATE_NUM_RUNS 20u
 #define XCP_STATE_RUNS_INIT \

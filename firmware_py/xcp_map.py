@@ -3,7 +3,8 @@
 Data only, read as a C header would be (``firmware_c/xcp_map.h`` is generated from it by
 ``python -m hil.port.xcp_map_c``, ``firmware_c/pil/cortex_m4.ld`` places the objects there, and
 ``tests/test_a2l.py`` checks both against the ELF's symbols). Every address is in address
-extension ``XCP_ADDR_EXT`` (0: the one linear address space of the target)::
+extension ``XCP_ADDR_EXT`` (0: the one linear address space of the target); extension
+``XCP_ADDR_EXT_ID`` holds the identification GET_ID names (the A2L file's name)::
 
     object                         address      room        section, ELF symbol (PIL image)
     ecu_state_t   measurements     0x20018000   0x0400 B    .xcp_ram     pil_state
@@ -21,7 +22,12 @@ check of ``tests/test_a2l.py``, never moves an address.
 
 from __future__ import annotations
 
-XCP_ADDR_EXT = 0  # the only address extension
+XCP_ADDR_EXT = 0  # the target's memory
+XCP_ADDR_EXT_ID = 1  # the identifications of GET_ID, from address 0
+
+# GET_ID type 1: the ASAM-MC2 (A2L) file's name without path and extension (dbc/ecu.a2l)
+XCP_ID_TYPE_A2L_NAME = 1
+XCP_ID_A2L_NAME = "ecu"
 
 # .xcp_ram: a fixed RAM window (linker script region XCP_RAM)
 XCP_RAM_ORIGIN = 0x2001_8000

@@ -443,7 +443,19 @@ def test_the_three_forms_answer_every_upload_alike(c_build_dir, set_name, calibr
     ):
         assert _read_all(apps, addr, n) == [(False, None)] * len(apps), hex(addr)
     for app in apps:
-        assert not app.read(xcp_map.ECU_STATE_ADDR + 4, 1, 1, bytearray(1), 0)  # another extension
+        assert not app.read(xcp_map.ECU_STATE_ADDR + 4, 2, 1, bytearray(1), 0)  # another extension
+        assert not app.write(xcp_map.ECU_CAL_WORK_ADDR, xcp_map.XCP_ADDR_EXT_ID, b"x", 0, 1)
+    # GET_ID type 1: the A2L file's name, read where the app says
+    name = xcp_map.XCP_ID_A2L_NAME.encode()
+    assert COMMITTED_A2L.stem == xcp_map.XCP_ID_A2L_NAME
+    ids = [app.get_id(xcp_map.XCP_ID_TYPE_A2L_NAME) for app in apps]
+    assert ids == [(len(name), 0, xcp_map.XCP_ADDR_EXT_ID)] * len(apps)
+    assert [app.get_id(0) for app in apps] == [(0, 0, 0)] * len(apps)
+    length, addr, ext = ids[0]
+    for app in apps:
+        buf = bytearray(length)
+        assert app.read(addr, ext, length, buf, 0) == 1 and bytes(buf) == name
+        assert app.read(addr + 1, ext, length, buf, 0) == 0  # past its end
 
 
 def test_pages_and_downloads_alike(c_build_dir):
@@ -526,13 +538,14 @@ _op = st.one_of(
         st.sampled_from(_REGIONS),
         st.integers(-8, 3700),
         st.integers(0, 64),
-        st.sampled_from((0, 0, 0, 1)),
+        st.sampled_from((0, 0, 0, 1, 2)),
     ),
     st.tuples(st.just("write"), st.sampled_from(_REGIONS), st.integers(-8, 3700), st.binary(max_size=64)),
     st.tuples(
         st.just("page"), st.integers(0, 2), st.integers(0, 2), st.sampled_from((1, 2, 3, 4, 0x81, 0x82))
     ),
     st.tuples(st.just("copy"), st.integers(0, 1), st.integers(0, 2), st.integers(0, 1), st.integers(0, 2)),
+    st.tuples(st.just("id"), st.integers(0, 2)),
 )
 
 
@@ -559,6 +572,8 @@ def test_random_accesses_alike(forms, ops):
             answers = [
                 (app.set_cal_page(*op[1:]), app.get_cal_page(op[1], XCP_PAGE_MODE_XCP)) for app in apps
             ]
+        elif op[0] == "id":
+            answers = [app.get_id(op[1]) for app in apps]
         else:
             answers = [app.copy_cal_page(*op[1:]) for app in apps]
         assert answers.count(answers[0]) == len(answers), (op, answers)

@@ -23,8 +23,8 @@
  * snapshot pil_uds_snap, pil_uds_nv_write() writes its image (clears dirty), pil_uds_poll() polls.
  * pil_xcp_*() run the ECU's XCP app (xcp_app.h) on pil_xcp: init on pil_state, ECU_CAL and the
  * working page pil_cal_work; read pil_xcp_n bytes at pil_xcp_addr (extension pil_xcp_ext) into
- * pil_xcp_buf, write them from it; set/get/copy a calibration page (pil_xcp_args[]); the result in
- * pil_xcp_ret.
+ * pil_xcp_buf, write them from it; set/get/copy a calibration page (pil_xcp_args[]); GET_ID of type
+ * pil_xcp_args[0] into pil_xcp_addr and pil_xcp_ext; the result in pil_xcp_ret.
  */
 #include "body_control.h"
 #include "calibration.h"
@@ -73,6 +73,7 @@ void pil_xcp_write(void);
 void pil_xcp_set_cal_page(void);
 void pil_xcp_get_cal_page(void);
 void pil_xcp_copy_cal_page(void);
+void pil_xcp_get_id(void);
 
 extern uint32_t _estack;
 extern uint32_t _sidata;
@@ -301,13 +302,13 @@ void pil_xcp_init(void)
 void pil_xcp_read(void)
 {
     const uint32_t n = (pil_xcp_n < PIL_XCP_BUF_MAX) ? pil_xcp_n : PIL_XCP_BUF_MAX;
-    pil_xcp_ret = xcp_app_read(&pil_xcp, pil_xcp_addr, pil_xcp_ext, n, pil_xcp_buf, 0u) ? 1 : 0;
+    pil_xcp_ret = (int32_t)xcp_app_read(&pil_xcp, pil_xcp_addr, pil_xcp_ext, n, pil_xcp_buf);
 }
 
 void pil_xcp_write(void)
 {
     const uint32_t n = (pil_xcp_n < PIL_XCP_BUF_MAX) ? pil_xcp_n : PIL_XCP_BUF_MAX;
-    pil_xcp_ret = xcp_app_write(&pil_xcp, pil_xcp_addr, pil_xcp_ext, pil_xcp_buf, 0u, n) ? 1 : 0;
+    pil_xcp_ret = (int32_t)xcp_app_write(&pil_xcp, pil_xcp_addr, pil_xcp_ext, pil_xcp_buf, n);
 }
 
 void pil_xcp_set_cal_page(void)
@@ -324,6 +325,11 @@ void pil_xcp_copy_cal_page(void)
 {
     pil_xcp_ret = (int32_t)xcp_app_copy_cal_page(&pil_xcp, pil_xcp_args[0], pil_xcp_args[1], pil_xcp_args[2],
                                                   pil_xcp_args[3]);
+}
+
+void pil_xcp_get_id(void)
+{
+    pil_xcp_ret = (int32_t)xcp_app_get_id(&pil_xcp, pil_xcp_args[0], &pil_xcp_addr, &pil_xcp_ext);
 }
 
 void Reset_Handler(void)

@@ -154,7 +154,7 @@ def nested_structs(cls, registry: dict | None = None) -> dict:
 def constant_tables() -> list[tuple[str, str, int, int]]:
     """``(name, element C type, element count, bytes)`` of every constant table in flash."""
     from firmware_py import calibration as cal
-    from firmware_py import dem, e2e, messages
+    from firmware_py import dem, e2e, messages, xcp_map
     from firmware_py.ecu_cal import EcuCal, ecu_cal_size
 
     registry = struct_registry()
@@ -172,6 +172,8 @@ def constant_tables() -> list[tuple[str, str, int, int]]:
 
     rows = len(runs("ecu_state_t"))
     out.append(("XCP_STATE_RUNS", "xcp_run_t", rows, rows * XCP_RUN_SIZE))
+    name = len(xcp_map.XCP_ID_A2L_NAME) + 1  # GET_ID's identification, and its NUL
+    out.append(("XCP_APP_A2L_NAME", "uint8_t", name, name))
     return out
 
 

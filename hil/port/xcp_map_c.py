@@ -23,6 +23,8 @@ OUT = FIRMWARE_C_DIR / "xcp_map.h"
 CONSTANTS = tuple(
     name for name in vars(xcp_map) if name.isupper() and isinstance(getattr(xcp_map, name), int)
 )
+#: The names of the harness's symbols are not the firmware's: only these strings go into C.
+STRINGS = ("XCP_ID_A2L_NAME",)
 
 
 def header() -> str:
@@ -48,6 +50,8 @@ def header() -> str:
     for name in CONSTANTS:
         value = getattr(xcp_map, name)
         lines.append(f"#define {name} 0x{value:X}u")
+    for name in STRINGS:
+        lines.append(f'#define {name} "{getattr(xcp_map, name)}"')
     state_runs = runs("ecu_state_t")
     lines += [
         "",

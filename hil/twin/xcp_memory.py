@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import bisect
 import ctypes
+import struct
 from dataclasses import dataclass
 
 from firmware_py.ecu import EcuState
@@ -39,10 +40,13 @@ from firmware_py.xcp_map import (
     ECU_CAL_WORK_ADDR,
     ECU_STATE_ADDR,
     XCP_ADDR_EXT,
+    XCP_ADDR_EXT_ID,
     XCP_CAL_NUM_SEGMENTS,
     XCP_CAL_PAGE_REFERENCE,
     XCP_CAL_PAGE_WORKING,
     XCP_CAL_SEGMENT,
+    XCP_ID_A2L_NAME,
+    XCP_ID_TYPE_A2L_NAME,
 )
 from hil.twin.build import ctypes_struct, parse_c_type, struct_registry
 
@@ -289,11 +293,13 @@ class PyXcpApp:
 
     ``read(addr, ext, n, out, pos)`` puts ``n`` bytes from ``addr`` into ``out[pos:pos + n]``,
     ``write(addr, ext, data, pos, n)`` stores ``data[pos:pos + n]`` at ``addr``; both return
-    True, or False (nothing done) when any byte is outside the map, not readable (a pointer:
-    module docstring) or not writable (the state, the reference page), or ``ext`` is not
-    ``XCP_ADDR_EXT``. An access lies within one object. The calibration segment's range (the
-    reference page's addresses) reaches the page selected for XCP access; the working page's
-    own RAM range always reaches the working page.
+    1, or 0 (nothing done) when any byte is outside the map, not readable (a pointer: module
+    docstring) or not writable (the state, the reference page, the identification), or ``ext``
+    is neither ``XCP_ADDR_EXT`` nor, for a read, ``XCP_ADDR_EXT_ID``. The interface is the XCP
+    slave's application (``firmware_py/xcp.py`` ``XcpApp``; C ``xcp_app_t``). An access lies
+    within one object. The calibration segment's range (the reference page's addresses) reaches
+    the page selected for XCP access; the working page's own RAM range always reaches the
+    working page.
     """
 
     def __init__(self, state: EcuState, block: EcuCal | None = None) -> None:
@@ -317,31 +323,44 @@ class PyXcpApp:
                 return kind, addr - base
         return None
 
-    def read(self, addr: int, ext: int, n: int, out, pos: int) -> bool:
+    def read(self, addr: int, ext: int, n: int, out, pos: int) -> int:
+        if ext == XCP_ADDR_EXT_ID:
+            name = XCP_ID_A2L_NAME.encode("ascii")
+            if n > len(name) or addr > len(name) - n:
+                return 0
+            out[pos : pos + n] = name[addr : addr + n]
+            return 1
         where = self._object(addr, n) if ext == XCP_ADDR_EXT else None
         if where is None:
-            return False
+            return 0
         kind, offset = where
         if kind == "state":
             if not self._state.readable(offset, n):
-                return False
+                return 0
             data = self._state.read(self.state, offset, n)
         elif kind == "segment" and self.xcp_page == XCP_CAL_PAGE_REFERENCE:
             data = self.reference[offset : offset + n]
         else:
             data = self.working[offset : offset + n]
         out[pos : pos + n] = data
-        return True
+        return 1
 
-    def write(self, addr: int, ext: int, data, pos: int, n: int) -> bool:
+    def write(self, addr: int, ext: int, data, pos: int, n: int) -> int:
         where = self._object(addr, n) if ext == XCP_ADDR_EXT else None
         if where is None:
-            return False
+            return 0
         kind, offset = where
         if kind == "state" or (kind == "segment" and self.xcp_page == XCP_CAL_PAGE_REFERENCE):
-            return False
+            return 0
         self.working[offset : offset + n] = bytes(data[pos : pos + n])
-        return True
+        return 1
+
+    def get_id(self, id_type: int):
+        """GET_ID: ``(length, addr, ext)`` of the identification of ``id_type``: type 1 the A2L
+        file's name (``XCP_ID_A2L_NAME``, in extension ``XCP_ADDR_EXT_ID``); length 0 for any other."""
+        if id_type != XCP_ID_TYPE_A2L_NAME:
+            return 0, 0, 0
+        return len(XCP_ID_A2L_NAME), 0, XCP_ADDR_EXT_ID
 
     def set_cal_page(self, segment: int, page: int, mode: int) -> int:
         """SET_CAL_PAGE: ``page`` for the ECU's and/or XCP's access (``mode`` bits), of segment
@@ -439,8 +458,9 @@ def _c_app_signatures(lib) -> None:
     u8p = c.POINTER(c.c_uint8)
     for name, argtypes, restype in (
         ("xcp_app_init", [c.c_void_p, c.c_void_p, c.c_void_p, c.c_void_p], None),
-        ("xcp_app_read", [c.c_void_p, c.c_uint32, c.c_uint8, c.c_uint32, u8p, c.c_uint32], c.c_bool),
-        ("xcp_app_write", [c.c_void_p, c.c_uint32, c.c_uint8, u8p, c.c_uint32, c.c_uint32], c.c_bool),
+        ("xcp_app_read", [c.c_void_p, c.c_uint32, c.c_uint8, c.c_uint32, u8p], c.c_uint8),
+        ("xcp_app_write", [c.c_void_p, c.c_uint32, c.c_uint8, u8p, c.c_uint32], c.c_uint8),
+        ("xcp_app_get_id", [c.c_void_p, c.c_uint8, c.POINTER(c.c_uint32), u8p], c.c_uint32),
         ("xcp_app_set_cal_page", [c.c_void_p, c.c_uint8, c.c_uint8, c.c_uint8], c.c_uint8),
         ("xcp_app_get_cal_page", [c.c_void_p, c.c_uint8, c.c_uint8], c.c_int32),
         ("xcp_app_copy_cal_page", [c.c_void_p, c.c_uint8, c.c_uint8, c.c_uint8, c.c_uint8], c.c_uint8),
@@ -463,18 +483,23 @@ class CXcpApp:
         self.ctx = XcpAppCtx()
         self.lib.xcp_app_init(ctypes.byref(self.ctx), ctypes.byref(state), state.cal, self.working)
 
-    def read(self, addr: int, ext: int, n: int, out, pos: int) -> bool:
+    def read(self, addr: int, ext: int, n: int, out, pos: int) -> int:
         buf = (ctypes.c_uint8 * max(n, 1))()
-        ok = bool(self.lib.xcp_app_read(ctypes.byref(self.ctx), addr, ext, n, buf, 0))
+        ok = self.lib.xcp_app_read(ctypes.byref(self.ctx), addr, ext, n, buf)
         if ok:
             out[pos : pos + n] = bytes(buf)[:n]
         return ok
 
-    def write(self, addr: int, ext: int, data, pos: int, n: int) -> bool:
+    def write(self, addr: int, ext: int, data, pos: int, n: int) -> int:
         buf = (ctypes.c_uint8 * max(n, 1)).from_buffer_copy(
             bytes(data[pos : pos + n]).ljust(max(n, 1), b"\0")
         )
-        return bool(self.lib.xcp_app_write(ctypes.byref(self.ctx), addr, ext, buf, 0, n))
+        return self.lib.xcp_app_write(ctypes.byref(self.ctx), addr, ext, buf, n)
+
+    def get_id(self, id_type: int):
+        addr, ext = ctypes.c_uint32(0), ctypes.c_uint8(0)
+        n = self.lib.xcp_app_get_id(ctypes.byref(self.ctx), id_type, ctypes.byref(addr), ctypes.byref(ext))
+        return (n, addr.value, ext.value) if n else (0, 0, 0)
 
     def set_cal_page(self, segment: int, page: int, mode: int) -> int:
         return self.lib.xcp_app_set_cal_page(ctypes.byref(self.ctx), segment, page, mode)
@@ -507,19 +532,28 @@ class PilXcpApp:
         self.target.uc.mem_write(self.target._addr("pil_xcp_ext"), bytes([ext & 0xFF]))
         self.target._write_u32("pil_xcp_n", n)
 
-    def read(self, addr: int, ext: int, n: int, out, pos: int) -> bool:
+    def read(self, addr: int, ext: int, n: int, out, pos: int) -> int:
         self._set(addr, ext, n)
         self.target._run("pil_xcp_read")
-        ok = self.target._read_i32("pil_xcp_ret") == 1
+        ok = self.target._read_i32("pil_xcp_ret")
         if ok:
             out[pos : pos + n] = self.target._read("pil_xcp_buf", n)
         return ok
 
-    def write(self, addr: int, ext: int, data, pos: int, n: int) -> bool:
+    def write(self, addr: int, ext: int, data, pos: int, n: int) -> int:
         self._set(addr, ext, n)
         self.target.uc.mem_write(self.target._addr("pil_xcp_buf"), bytes(data[pos : pos + n]))
         self.target._run("pil_xcp_write")
-        return self.target._read_i32("pil_xcp_ret") == 1
+        return self.target._read_i32("pil_xcp_ret")
+
+    def get_id(self, id_type: int):
+        self._args(id_type)
+        self.target._run("pil_xcp_get_id")
+        n = self.target._read_i32("pil_xcp_ret")
+        if n == 0:
+            return 0, 0, 0
+        addr = struct.unpack("<I", self.target._read("pil_xcp_addr", 4))[0]
+        return n, addr, self.target._read("pil_xcp_ext", 1)[0]
 
     def set_cal_page(self, segment: int, page: int, mode: int) -> int:
         self._args(segment, page, mode)
