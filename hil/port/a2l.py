@@ -45,19 +45,51 @@ from hil.twin.xcp_memory import Field, fields, target_size
 MARKER = "/* ECU description written by hil a2l"
 ASAP2_VERSION = (1, 71)
 
-# XCP slave parameters. For the lead: their home is the XCP slave (firmware_py/xcp.py, helper X)
-# once it is merged: import them from there instead.
-XCP_PROTOCOL_VERSION = 0x0104  # XCP 1.4
-XCP_TRANSPORT_VERSION = 0x0104  # XCP on CAN 1.4 (CAN FD)
-XCP_MAX_CTO = 64
+# XCP slave parameters, the values of the XCP slave's firmware_py/xcp.py on its own branch. For the
+# lead: their home is that module once it is merged: import them from there instead.
+XCP_PROTOCOL_VERSION = 0x0104  # the AML's keywords are XCP 1.4's (XCP on CAN FD needs 1.2 or later)
+XCP_TRANSPORT_VERSION = 0x0104
+XCP_MAX_CTO = 64  # a whole CAN FD frame
 XCP_MAX_DTO = 64
 XCP_TIMEOUTS_MS = (1000, 200, 200, 200, 200, 200, 200)  # T1..T7
-XCP_MAX_DAQ = 16
-XCP_MAX_ODT_ENTRY_SIZE = 8
+XCP_MAX_DAQ = 4  # XCP_DAQ_LISTS_MAX
+XCP_MAX_ODT_ENTRY_SIZE = 59  # XCP_ODT_ENTRY_SIZE_MAX: MAX_DTO - PID - a 4-byte time stamp
 XCP_EVENT_1MS = 0  # the 1 ms task's event channel
+XCP_EVENT_CHANNELS = 1
 XCP_EVENT_NAME = "1ms"
+XCP_EVENT_CYCLE = 1
+XCP_EVENT_TIME_UNIT = 6  # 1 ms
+XCP_EVENT_PRIORITY = 0
 XCP_TIMESTAMP_TICKS = 1  # DWORD time stamps in 1 ms units: the task's tick
 CAN_FD_MAX_DLC = 64
+#: The optional commands the slave answers (OPTIONAL_CMD; CONNECT, DISCONNECT, GET_STATUS and
+#: SYNCH are every slave's).
+XCP_OPTIONAL_COMMANDS = (
+    "GET_COMM_MODE_INFO",
+    "GET_ID",
+    "SET_MTA",
+    "UPLOAD",
+    "SHORT_UPLOAD",
+    "DOWNLOAD",
+    "SET_CAL_PAGE",
+    "GET_CAL_PAGE",
+    "GET_PAG_PROCESSOR_INFO",
+    "COPY_CAL_PAGE",
+    "SET_DAQ_PTR",
+    "WRITE_DAQ",
+    "SET_DAQ_LIST_MODE",
+    "GET_DAQ_LIST_MODE",
+    "START_STOP_DAQ_LIST",
+    "START_STOP_SYNCH",
+    "GET_DAQ_CLOCK",
+    "GET_DAQ_PROCESSOR_INFO",
+    "GET_DAQ_RESOLUTION_INFO",
+    "GET_DAQ_EVENT_INFO",
+    "FREE_DAQ",
+    "ALLOC_DAQ",
+    "ALLOC_ODT",
+    "ALLOC_ODT_ENTRY",
+)
 
 _A2L_TYPES = {
     "bool": "UBYTE",
@@ -80,9 +112,13 @@ A2ML = """    /begin A2ML
         enum { "ADDRESS_GRANULARITY_BYTE" = 1, "ADDRESS_GRANULARITY_WORD" = 2,
                "ADDRESS_GRANULARITY_DWORD" = 4 };
         taggedstruct {
-          ("OPTIONAL_CMD" enum { "GET_COMM_MODE_INFO" = 0xFB, "SHORT_UPLOAD" = 0xF4,
-             "SET_CAL_PAGE" = 0xEB, "GET_CAL_PAGE" = 0xEA, "COPY_CAL_PAGE" = 0xE4,
-             "CLEAR_DAQ_LIST" = 0xE3, "GET_DAQ_CLOCK" = 0xDC, "FREE_DAQ" = 0xD6,
+          ("OPTIONAL_CMD" enum { "GET_COMM_MODE_INFO" = 0xFB, "GET_ID" = 0xFA, "SET_MTA" = 0xF6,
+             "UPLOAD" = 0xF5, "SHORT_UPLOAD" = 0xF4, "DOWNLOAD" = 0xF0, "SET_CAL_PAGE" = 0xEB,
+             "GET_CAL_PAGE" = 0xEA, "GET_PAG_PROCESSOR_INFO" = 0xE9, "COPY_CAL_PAGE" = 0xE4,
+             "SET_DAQ_PTR" = 0xE2, "WRITE_DAQ" = 0xE1, "SET_DAQ_LIST_MODE" = 0xE0,
+             "GET_DAQ_LIST_MODE" = 0xDF, "START_STOP_DAQ_LIST" = 0xDE, "START_STOP_SYNCH" = 0xDD,
+             "GET_DAQ_CLOCK" = 0xDC, "GET_DAQ_PROCESSOR_INFO" = 0xDA,
+             "GET_DAQ_RESOLUTION_INFO" = 0xD9, "GET_DAQ_EVENT_INFO" = 0xD7, "FREE_DAQ" = 0xD6,
              "ALLOC_DAQ" = 0xD5, "ALLOC_ODT" = 0xD4, "ALLOC_ODT_ENTRY" = 0xD3 })*;
         };
       };
@@ -342,20 +378,18 @@ def _if_data_module() -> list[str]:
         "      /begin PROTOCOL_LAYER",
         f"        0x{XCP_PROTOCOL_VERSION:04X} {t} {XCP_MAX_CTO} {XCP_MAX_DTO}",
         "        BYTE_ORDER_MSB_LAST ADDRESS_GRANULARITY_BYTE",
-        *(
-            f"        OPTIONAL_CMD {cmd}"
-            for cmd in ("GET_COMM_MODE_INFO", "SHORT_UPLOAD", "SET_CAL_PAGE", "GET_CAL_PAGE", "COPY_CAL_PAGE")
-        ),
-        *(f"        OPTIONAL_CMD {cmd}" for cmd in ("FREE_DAQ", "ALLOC_DAQ", "ALLOC_ODT", "ALLOC_ODT_ENTRY")),
+        *(f"        OPTIONAL_CMD {cmd}" for cmd in XCP_OPTIONAL_COMMANDS),
         "      /end PROTOCOL_LAYER",
         "      /begin DAQ",
-        f"        DYNAMIC {XCP_MAX_DAQ} 1 0 OPTIMISATION_TYPE_DEFAULT ADDRESS_EXTENSION_FREE",
+        f"        DYNAMIC {XCP_MAX_DAQ} {XCP_EVENT_CHANNELS} 0",
+        "        OPTIMISATION_TYPE_DEFAULT ADDRESS_EXTENSION_FREE",
         "        IDENTIFICATION_FIELD_TYPE_ABSOLUTE GRANULARITY_ODT_ENTRY_SIZE_DAQ_BYTE",
         f"        {XCP_MAX_ODT_ENTRY_SIZE}",
-        "        NO_OVERLOAD_INDICATION",
-        f"        /begin TIMESTAMP_SUPPORTED {XCP_TIMESTAMP_TICKS} SIZE_DWORD UNIT_1MS TIMESTAMP_FIXED",
+        "        OVERLOAD_INDICATION_EVENT",
+        f"        /begin TIMESTAMP_SUPPORTED {XCP_TIMESTAMP_TICKS} SIZE_DWORD UNIT_1MS",
         "        /end TIMESTAMP_SUPPORTED",
-        f'        /begin EVENT "{XCP_EVENT_NAME}" "{XCP_EVENT_NAME}" {XCP_EVENT_1MS} DAQ 255 1 6 0',
+        f'        /begin EVENT "{XCP_EVENT_NAME}" "{XCP_EVENT_NAME}" {XCP_EVENT_1MS} DAQ 255'
+        f" {XCP_EVENT_CYCLE} {XCP_EVENT_TIME_UNIT} {XCP_EVENT_PRIORITY}",
         "        /end EVENT",
         "      /end DAQ",
         f"      /begin PAG {xcp_map.XCP_CAL_NUM_SEGMENTS}",
