@@ -12,12 +12,13 @@ extension ``XCP_ADDR_EXT`` (0: the one linear address space of the target); exte
     ecu_cal_t     reference page   0x000E0000   0x10000 B   .ecu_cal     ECU_CAL (flash)
 
 The calibration segment (``XCP_CAL_SEGMENT``) is the reference page's address range; its two
-pages are ``XCP_CAL_PAGE_REFERENCE`` (the flash block) and ``XCP_CAL_PAGE_WORKING`` (the RAM
-copy). An access to the segment's range goes to the page selected for XCP access
-(SET_CAL_PAGE); the working page is also reachable at its own RAM address (the A2L's
-``ADDRESS_MAPPING``). The state is read-only; only the working page is written. The rooms
-are the slots the linker script reserves: a struct that outgrows its room fails the link
-check of ``tests/test_a2l.py``, never moves an address.
+pages are ``XCP_CAL_PAGE_WORKING`` (0, the RAM copy) and ``XCP_CAL_PAGE_REFERENCE`` (1, the
+flash block); the ECU and XCP start on the reference page (the block ``ecu_init`` took). An
+access to the segment's range goes to the page selected for XCP access (SET_CAL_PAGE); the
+working page is also reachable at its own RAM address (the A2L's ``ADDRESS_MAPPING``). The
+state is read-only; only the working page is written. The rooms are the slots the linker
+script reserves: a struct that outgrows its room fails the link and the check of
+``tests/test_a2l.py``, never moves an address.
 """
 
 from __future__ import annotations
@@ -45,8 +46,8 @@ ECU_CAL_REF_ADDR = CAL_FLASH_ORIGIN  # ecu_cal_t ECU_CAL: the reference page (fl
 # The calibration segment and its pages (XCP SET_CAL_PAGE / GET_CAL_PAGE numbers)
 XCP_CAL_SEGMENT = 0
 XCP_CAL_NUM_SEGMENTS = 1
-XCP_CAL_PAGE_REFERENCE = 0  # ECU_CAL in flash: read only
-XCP_CAL_PAGE_WORKING = 1  # the RAM copy: read and write
+XCP_CAL_PAGE_WORKING = 0  # the RAM copy: read and write (page 0, as XCP slaves commonly number it)
+XCP_CAL_PAGE_REFERENCE = 1  # ECU_CAL in flash: read only
 XCP_CAL_NUM_PAGES = 2
 
 # The objects of the harness's image at those addresses (ELF symbols of the PIL build)

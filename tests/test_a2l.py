@@ -264,7 +264,10 @@ def test_the_xcp_if_data_names_the_bus_and_the_pages(tree):
     seg = {}
     for blob in segment.IF_DATA[0].Blob:
         seg.update(_generic(blob.Generic))
-    assert [p[0] for p in seg["PAGE"]] == [xcp_map.XCP_CAL_PAGE_REFERENCE, xcp_map.XCP_CAL_PAGE_WORKING]
+    assert [p[0] for p in seg["PAGE"]] == [0, 1]
+    writable = {p[0]: p[3] for p in seg["PAGE"]}
+    assert writable[xcp_map.XCP_CAL_PAGE_REFERENCE] == "XCP_WRITE_ACCESS_NOT_ALLOWED"
+    assert writable[xcp_map.XCP_CAL_PAGE_WORKING] == "XCP_WRITE_ACCESS_DONT_CARE"
     size = target_size(EcuCal.C_TYPE_NAME)
     assert seg["ADDRESS_MAPPING"][0] == [xcp_map.ECU_CAL_REF_ADDR, xcp_map.ECU_CAL_WORK_ADDR, size]
 
@@ -554,9 +557,12 @@ _op = st.one_of(
 def test_random_accesses_alike(forms, ops):
     """Random streams of uploads, downloads and page calls (hypothesis): every form answers alike."""
     apps, _target, _calibration = forms
+    ref, work = xcp_map.XCP_CAL_PAGE_REFERENCE, xcp_map.XCP_CAL_PAGE_WORKING
     for app in apps:  # a known start: reference page for both, the working page the reference's copy
-        app.set_cal_page(0, 0, XCP_PAGE_MODE_ECU | XCP_PAGE_MODE_XCP | XCP_PAGE_MODE_ALL)
-        app.copy_cal_page(0, 0, 0, 1)
+        assert (
+            app.set_cal_page(0, ref, XCP_PAGE_MODE_ECU | XCP_PAGE_MODE_XCP | XCP_PAGE_MODE_ALL) == XCP_ERR_OK
+        )
+        assert app.copy_cal_page(0, ref, 0, work) == XCP_ERR_OK
     for op in ops:
         if op[0] == "read":
             _kind, base, offset, n, ext = op

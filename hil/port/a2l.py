@@ -5,7 +5,8 @@
 * ``MOD_COMMON``: little-endian (``BYTE_ORDER MSB_LAST``), natural alignment (the Cortex-M4's).
 * ``MOD_PAR``: the memory segments of ``firmware_py/xcp_map.py``: ``ecu_state`` (RAM, the
   measurements) and ``ecu_cal`` (the calibration block in flash) with its two XCP pages,
-  reference (flash, read only) and working (RAM, initialised from the reference page), and the
+  working (page 0, RAM, initialised from the reference page) and reference (page 1, flash, read
+  only), and the
   working page's RAM address as the segment's ``ADDRESS_MAPPING``.
 * ``MEASUREMENT``: every scalar and array of ``ecu_state_t`` but its pointers
   (:func:`hil.twin.xcp_memory.fields`, the target's layout from ``C_TYPES``), at
@@ -428,6 +429,20 @@ def _groups(measurements, characteristics) -> list[str]:
     return out
 
 
+def _pages(seg: int) -> list[str]:
+    """The segment's two pages in page-number order: the working page (RAM, initialised from the
+    segment) and the reference page (flash, not writable)."""
+    access = " ECU_ACCESS_DONT_CARE XCP_READ_ACCESS_DONT_CARE"
+    pages = {
+        xcp_map.XCP_CAL_PAGE_WORKING: f"{access} XCP_WRITE_ACCESS_DONT_CARE INIT_SEGMENT {seg}",
+        xcp_map.XCP_CAL_PAGE_REFERENCE: f"{access} XCP_WRITE_ACCESS_NOT_ALLOWED",
+    }
+    out = []
+    for page in sorted(pages):
+        out += [f"            /begin PAGE {page}{pages[page]}", "            /end PAGE"]
+    return out
+
+
 def _mod_par(cal_size: int, state_size: int) -> list[str]:
     ref, work = xcp_map.ECU_CAL_REF_ADDR, xcp_map.ECU_CAL_WORK_ADDR
     seg = xcp_map.XCP_CAL_SEGMENT
@@ -441,12 +456,7 @@ def _mod_par(cal_size: int, state_size: int) -> list[str]:
         f" DATA FLASH INTERN 0x{ref:08X} 0x{cal_size:X} -1 -1 -1 -1 -1",
         "        /begin IF_DATA XCP",
         f"          /begin SEGMENT {seg} {xcp_map.XCP_CAL_NUM_PAGES} {xcp_map.XCP_ADDR_EXT} 0 0",
-        f"            /begin PAGE {xcp_map.XCP_CAL_PAGE_REFERENCE}"
-        " ECU_ACCESS_DONT_CARE XCP_READ_ACCESS_DONT_CARE XCP_WRITE_ACCESS_NOT_ALLOWED",
-        "            /end PAGE",
-        f"            /begin PAGE {xcp_map.XCP_CAL_PAGE_WORKING}"
-        f" ECU_ACCESS_DONT_CARE XCP_READ_ACCESS_DONT_CARE XCP_WRITE_ACCESS_DONT_CARE INIT_SEGMENT {seg}",
-        "            /end PAGE",
+        *_pages(seg),
         f"            /begin ADDRESS_MAPPING 0x{ref:08X} 0x{work:08X} 0x{cal_size:X}",
         "            /end ADDRESS_MAPPING",
         "          /end SEGMENT",
