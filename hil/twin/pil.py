@@ -16,7 +16,8 @@ With ``count_instructions=True`` a unicorn code hook counts the instructions of 
 measures the production call: the harness then passes ``NULL`` for the trace
 (``pil_trace_on = 0``), so the test hook's copies and the current generator's trace
 intermediates are not counted, and :meth:`PilTwin.fields` holds no trace.
-:func:`elf_sections` reads ``.text``, ``.rodata``, ``.data`` and ``.bss`` with pyelftools,
+:func:`elf_sections` reads ``.text``, ``.rodata``, ``.ecu_cal``, ``.data``, ``.bss`` and ``.xcp_ram`` (the
+XCP window at its fixed address, ``firmware_py/xcp_map.py``) with pyelftools,
 and :func:`elf_breakdown` splits them into the firmware, the harness and compiler-rt.
 """
 
@@ -50,7 +51,7 @@ STOP_ADDRESS = FLASH_BASE + FLASH_SIZE - 0x100  # never code: a call returns her
 STACK_PAINT_BYTES = 8 << 10  # the top 8 KiB of RAM are painted to measure the stack's depth
 STACK_PAINT = 0xA5
 MAX_INSTRUCTIONS_PER_CALL = 5_000_000
-SECTIONS = (".text", ".rodata", ".ecu_cal", ".data", ".bss")
+SECTIONS = (".text", ".rodata", ".ecu_cal", ".data", ".bss", ".xcp_ram")
 HARNESS_PREFIXES = ("pil_", "Reset_Handler", "xcp_test_app")  # the last: the XCP slave's test application
 COMPILER_RT_PREFIXES = ("__", "compiler_rt.")
 
@@ -119,7 +120,7 @@ def elf_symbols(path: Path) -> dict:
 
 
 def elf_sections(path: Path) -> dict:
-    """Sizes in bytes of ``.text``, ``.rodata``, ``.data`` and ``.bss`` (0 when absent)."""
+    """Sizes in bytes of the :data:`SECTIONS` (0 when absent)."""
     elf = _elf(path)
     try:
         return {
