@@ -145,22 +145,22 @@ uint32_t xcp_app_get_id(void *ctx, uint8_t id_type, uint32_t *addr, uint8_t *ext
 uint8_t xcp_app_set_cal_page(void *ctx, uint8_t segment, uint8_t page, uint8_t mode)
 {
     xcp_app_ctx_t *app = (xcp_app_ctx_t *)ctx;
-    uint8_t err = XCP_APP_OK;
-    if ((mode & (uint8_t)~(XCP_APP_MODE_ECU | XCP_APP_MODE_XCP | XCP_APP_MODE_ALL)) != 0u) {
-        err = XCP_APP_ERR_MODE_NOT_VALID;
-    } else if (((mode & XCP_APP_MODE_ALL) == 0u) && (segment >= XCP_CAL_NUM_SEGMENTS)) {
-        err = XCP_APP_ERR_SEGMENT_NOT_VALID;
+    uint8_t err = XCP_OK;
+    if ((mode & (uint8_t)~(XCP_PAGE_MODE_ECU | XCP_PAGE_MODE_XCP | XCP_PAGE_MODE_ALL)) != 0u) {
+        err = XCP_ERR_MODE_NOT_VALID;
+    } else if (((mode & XCP_PAGE_MODE_ALL) == 0u) && (segment >= XCP_CAL_NUM_SEGMENTS)) {
+        err = XCP_ERR_SEGMENT_NOT_VALID;
     } else if ((page != XCP_CAL_PAGE_REFERENCE) && (page != XCP_CAL_PAGE_WORKING)) {
-        err = XCP_APP_ERR_PAGE_NOT_VALID;
+        err = XCP_ERR_PAGE_NOT_VALID;
     } else if (app != NULL) {
-        if ((mode & XCP_APP_MODE_ECU) != 0u) {
+        if ((mode & XCP_PAGE_MODE_ECU) != 0u) {
             app->ecu_page = page;
         }
-        if ((mode & XCP_APP_MODE_XCP) != 0u) {
+        if ((mode & XCP_PAGE_MODE_XCP) != 0u) {
             app->xcp_page = page;
         }
     } else {
-        err = XCP_APP_ERR_SEGMENT_NOT_VALID;
+        err = XCP_ERR_SEGMENT_NOT_VALID;
     }
     return err;
 }
@@ -170,9 +170,9 @@ int32_t xcp_app_get_cal_page(void *ctx, uint8_t segment, uint8_t mode)
     const xcp_app_ctx_t *app = (const xcp_app_ctx_t *)ctx;
     int32_t page = -1;
     if ((app != NULL) && (segment == XCP_CAL_SEGMENT)) {
-        if (mode == XCP_APP_MODE_ECU) {
+        if (mode == XCP_PAGE_MODE_ECU) {
             page = (int32_t)app->ecu_page;
-        } else if (mode == XCP_APP_MODE_XCP) {
+        } else if (mode == XCP_PAGE_MODE_XCP) {
             page = (int32_t)app->xcp_page;
         } else {
             page = -1;
@@ -185,19 +185,19 @@ uint8_t xcp_app_copy_cal_page(void *ctx, uint8_t src_segment, uint8_t src_page, 
                               uint8_t dst_page)
 {
     xcp_app_ctx_t *app = (xcp_app_ctx_t *)ctx;
-    uint8_t err = XCP_APP_OK;
+    uint8_t err = XCP_OK;
     if ((app == NULL) || (src_segment != XCP_CAL_SEGMENT) || (dst_segment != XCP_CAL_SEGMENT)) {
-        err = XCP_APP_ERR_SEGMENT_NOT_VALID;
+        err = XCP_ERR_SEGMENT_NOT_VALID;
     } else if ((src_page != XCP_CAL_PAGE_REFERENCE) && (src_page != XCP_CAL_PAGE_WORKING)) {
-        err = XCP_APP_ERR_PAGE_NOT_VALID;
+        err = XCP_ERR_PAGE_NOT_VALID;
     } else if (dst_page == XCP_CAL_PAGE_REFERENCE) {
-        err = XCP_APP_ERR_WRITE_PROTECTED;
+        err = XCP_ERR_WRITE_PROTECTED;
     } else if (dst_page != XCP_CAL_PAGE_WORKING) {
-        err = XCP_APP_ERR_PAGE_NOT_VALID;
+        err = XCP_ERR_PAGE_NOT_VALID;
     } else if (src_page == XCP_CAL_PAGE_REFERENCE) {
         copy_bytes((uint8_t *)app->working, (const uint8_t *)app->reference, (uint32_t)sizeof(ecu_cal_t));
     } else {
-        err = XCP_APP_OK;
+        err = XCP_OK;
     }
     return err;
 }

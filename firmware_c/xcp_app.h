@@ -18,22 +18,14 @@
 #define FIRMWARE_C_XCP_APP_H
 
 #include "fw_types.h"
+#include "xcp.h"
 #include "xcp_map.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-/* SET_CAL_PAGE mode bits and the error codes the page calls return (ASAM MCD-1 XCP, Part 2).
- * For the lead: their home is the XCP slave's header (xcp.h) once it is merged. */
-#define XCP_APP_MODE_ECU 0x01u
-#define XCP_APP_MODE_XCP 0x02u
-#define XCP_APP_MODE_ALL 0x80u
-#define XCP_APP_OK 0x00u
-#define XCP_APP_ERR_WRITE_PROTECTED 0x23u
-#define XCP_APP_ERR_PAGE_NOT_VALID 0x26u
-#define XCP_APP_ERR_MODE_NOT_VALID 0x27u
-#define XCP_APP_ERR_SEGMENT_NOT_VALID 0x28u
+/* The page calls' mode bits and error codes are the slave's (xcp.h: XCP_PAGE_MODE_*, XCP_ERR_*). */
 
 /** @brief One readable range of ecu_state_t: its target offset, its offset in this build, its length. */
 typedef struct {
@@ -70,13 +62,13 @@ uint8_t xcp_app_read(void *ctx, uint32_t addr, uint8_t ext, uint32_t n, uint8_t 
 /** @brief The n bytes at addr = data[0..n): 1, or 0 (nothing written) when not writable. */
 uint8_t xcp_app_write(void *ctx, uint32_t addr, uint8_t ext, const uint8_t *data, uint32_t n);
 
-/** @brief SET_CAL_PAGE: XCP_APP_OK or the XCP error (nothing changed). */
+/** @brief SET_CAL_PAGE: XCP_OK or the XCP error (nothing changed). */
 uint8_t xcp_app_set_cal_page(void *ctx, uint8_t segment, uint8_t page, uint8_t mode);
 
-/** @brief GET_CAL_PAGE: the page for mode (XCP_APP_MODE_ECU or _XCP), or -1. */
+/** @brief GET_CAL_PAGE: the page for mode (XCP_PAGE_MODE_ECU or _XCP), or -1. */
 int32_t xcp_app_get_cal_page(void *ctx, uint8_t segment, uint8_t mode);
 
-/** @brief COPY_CAL_PAGE, into the working page only: XCP_APP_OK or the XCP error. */
+/** @brief COPY_CAL_PAGE, into the working page only: XCP_OK or the XCP error. */
 uint8_t xcp_app_copy_cal_page(void *ctx, uint8_t src_segment, uint8_t src_page, uint8_t dst_segment,
                               uint8_t dst_page);
 

@@ -54,7 +54,7 @@
         {148u, offsetof(ecu_state_t, est_rel_filter[2].post_shift), 1u}, \
         {152u, offsetof(ecu_state_t, est_rel_filter[3].num_stages), 4u}, \
         {164u, offsetof(ecu_state_t, est_rel_filter[3].post_shift), 1u}, \
-        {168u, offsetof(ecu_state_t, est.abs_state), 582u}, \
+        {168u, offsetof(ecu_state_t, est.abs_state), 584u}, \
         {756u, offsetof(ecu_state_t, body_control.level_q8), 56u} \
     }
 

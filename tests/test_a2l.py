@@ -15,20 +15,22 @@ from hypothesis import strategies as st
 from firmware_py import physical, xcp_map
 from firmware_py.ecu import ecu_init, ecu_step
 from firmware_py.ecu_cal import ECU_INIT_E_CAL_CRC, EcuCal, ecu_cal_check, ecu_cal_image
-from hil.cli.main import main as hil_main
-from hil.errors import InputError
-from hil.port import a2l, vectors, xcp_map_c
-from hil.twin import build, pil
-from hil.twin.calibration import block_with, load_calibration
-from hil.twin.xcp_memory import (
+from firmware_py.xcp import (
     XCP_ERR_MODE_NOT_VALID,
-    XCP_ERR_OK,
     XCP_ERR_PAGE_NOT_VALID,
     XCP_ERR_SEGMENT_NOT_VALID,
     XCP_ERR_WRITE_PROTECTED,
     XCP_PAGE_MODE_ALL,
     XCP_PAGE_MODE_ECU,
     XCP_PAGE_MODE_XCP,
+)
+from firmware_py.xcp import XCP_OK as XCP_ERR_OK
+from hil.cli.main import main as hil_main
+from hil.errors import InputError
+from hil.port import a2l, vectors, xcp_map_c
+from hil.twin import build, pil
+from hil.twin.calibration import block_with, load_calibration
+from hil.twin.xcp_memory import (
     CXcpApp,
     PilXcpApp,
     PyXcpApp,

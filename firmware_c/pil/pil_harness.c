@@ -21,10 +21,10 @@
  * answer's length in pil_uds_ret; the server's fault memory pil_uds_dem (dem_init on no image at
  * pil_uds_init), pil_uds_report() reports event pil_uds_event with status pil_uds_status and the
  * snapshot pil_uds_snap, pil_uds_nv_write() writes its image (clears dirty), pil_uds_poll() polls.
- * pil_xcp_*() run the ECU's XCP app (xcp_app.h) on pil_xcp: init on pil_state, ECU_CAL and the
- * working page pil_cal_work; read pil_xcp_n bytes at pil_xcp_addr (extension pil_xcp_ext) into
- * pil_xcp_buf, write them from it; set/get/copy a calibration page (pil_xcp_args[]); GET_ID of type
- * pil_xcp_args[0] into pil_xcp_addr and pil_xcp_ext; the result in pil_xcp_ret.
+ * pil_xapp_*() run the ECU's XCP app (xcp_app.h) on pil_xapp_ctx: init on pil_state, ECU_CAL and the
+ * working page pil_cal_work; read pil_xapp_n bytes at pil_xapp_addr (extension pil_xapp_ext) into
+ * pil_xapp_buf, write them from it; set/get/copy a calibration page (pil_xapp_args[]); GET_ID of type
+ * pil_xapp_args[0] into pil_xapp_addr and pil_xapp_ext; the result in pil_xapp_ret.
  */
 #include "body_control.h"
 #include "calibration.h"
@@ -67,13 +67,13 @@ void pil_uds_tick(void);
 void pil_uds_poll(void);
 void pil_uds_report(void);
 void pil_uds_nv_write(void);
-void pil_xcp_init(void);
-void pil_xcp_read(void);
-void pil_xcp_write(void);
-void pil_xcp_set_cal_page(void);
-void pil_xcp_get_cal_page(void);
-void pil_xcp_copy_cal_page(void);
-void pil_xcp_get_id(void);
+void pil_xapp_init(void);
+void pil_xapp_read(void);
+void pil_xapp_write(void);
+void pil_xapp_set_cal_page(void);
+void pil_xapp_get_cal_page(void);
+void pil_xapp_copy_cal_page(void);
+void pil_xapp_get_id(void);
 
 extern uint32_t _estack;
 extern uint32_t _sidata;
@@ -125,13 +125,13 @@ uint8_t pil_uds_event;
 uint8_t pil_uds_status;
 uint8_t pil_uds_image[DEM_NV_IMAGE_SIZE];
 #define PIL_XCP_BUF_MAX 256u
-xcp_app_ctx_t pil_xcp;
-uint32_t pil_xcp_addr;
-uint8_t pil_xcp_ext;
-uint32_t pil_xcp_n;
-uint8_t pil_xcp_buf[PIL_XCP_BUF_MAX];
-uint8_t pil_xcp_args[4];
-int32_t pil_xcp_ret;
+xcp_app_ctx_t pil_xapp_ctx;
+uint32_t pil_xapp_addr;
+uint8_t pil_xapp_ext;
+uint32_t pil_xapp_n;
+uint8_t pil_xapp_buf[PIL_XCP_BUF_MAX];
+uint8_t pil_xapp_args[4];
+int32_t pil_xapp_ret;
 
 typedef void (*pil_vector_t)(void);
 
@@ -294,42 +294,42 @@ void pil_uds_nv_write(void)
     pil_uds_ret = (uint32_t)dem_nv_write(&pil_uds_dem, pil_uds_image, sizeof(pil_uds_image));
 }
 
-void pil_xcp_init(void)
+void pil_xapp_init(void)
 {
-    xcp_app_init(&pil_xcp, &pil_state, &ECU_CAL, &pil_cal_work);
+    xcp_app_init(&pil_xapp_ctx, &pil_state, &ECU_CAL, &pil_cal_work);
 }
 
-void pil_xcp_read(void)
+void pil_xapp_read(void)
 {
-    const uint32_t n = (pil_xcp_n < PIL_XCP_BUF_MAX) ? pil_xcp_n : PIL_XCP_BUF_MAX;
-    pil_xcp_ret = (int32_t)xcp_app_read(&pil_xcp, pil_xcp_addr, pil_xcp_ext, n, pil_xcp_buf);
+    const uint32_t n = (pil_xapp_n < PIL_XCP_BUF_MAX) ? pil_xapp_n : PIL_XCP_BUF_MAX;
+    pil_xapp_ret = (int32_t)xcp_app_read(&pil_xapp_ctx, pil_xapp_addr, pil_xapp_ext, n, pil_xapp_buf);
 }
 
-void pil_xcp_write(void)
+void pil_xapp_write(void)
 {
-    const uint32_t n = (pil_xcp_n < PIL_XCP_BUF_MAX) ? pil_xcp_n : PIL_XCP_BUF_MAX;
-    pil_xcp_ret = (int32_t)xcp_app_write(&pil_xcp, pil_xcp_addr, pil_xcp_ext, pil_xcp_buf, n);
+    const uint32_t n = (pil_xapp_n < PIL_XCP_BUF_MAX) ? pil_xapp_n : PIL_XCP_BUF_MAX;
+    pil_xapp_ret = (int32_t)xcp_app_write(&pil_xapp_ctx, pil_xapp_addr, pil_xapp_ext, pil_xapp_buf, n);
 }
 
-void pil_xcp_set_cal_page(void)
+void pil_xapp_set_cal_page(void)
 {
-    pil_xcp_ret = (int32_t)xcp_app_set_cal_page(&pil_xcp, pil_xcp_args[0], pil_xcp_args[1], pil_xcp_args[2]);
+    pil_xapp_ret = (int32_t)xcp_app_set_cal_page(&pil_xapp_ctx, pil_xapp_args[0], pil_xapp_args[1], pil_xapp_args[2]);
 }
 
-void pil_xcp_get_cal_page(void)
+void pil_xapp_get_cal_page(void)
 {
-    pil_xcp_ret = xcp_app_get_cal_page(&pil_xcp, pil_xcp_args[0], pil_xcp_args[1]);
+    pil_xapp_ret = xcp_app_get_cal_page(&pil_xapp_ctx, pil_xapp_args[0], pil_xapp_args[1]);
 }
 
-void pil_xcp_copy_cal_page(void)
+void pil_xapp_copy_cal_page(void)
 {
-    pil_xcp_ret = (int32_t)xcp_app_copy_cal_page(&pil_xcp, pil_xcp_args[0], pil_xcp_args[1], pil_xcp_args[2],
-                                                  pil_xcp_args[3]);
+    pil_xapp_ret = (int32_t)xcp_app_copy_cal_page(&pil_xapp_ctx, pil_xapp_args[0], pil_xapp_args[1], pil_xapp_args[2],
+                                                  pil_xapp_args[3]);
 }
 
-void pil_xcp_get_id(void)
+void pil_xapp_get_id(void)
 {
-    pil_xcp_ret = (int32_t)xcp_app_get_id(&pil_xcp, pil_xcp_args[0], &pil_xcp_addr, &pil_xcp_ext);
+    pil_xapp_ret = (int32_t)xcp_app_get_id(&pil_xapp_ctx, pil_xapp_args[0], &pil_xapp_addr, &pil_xapp_ext);
 }
 
 void Reset_Handler(void)

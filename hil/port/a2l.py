@@ -38,6 +38,14 @@ from firmware_py import physical, xcp_map
 from firmware_py.ecu_cal import ECU_CAL_MAX_CURVES, ECU_CAL_MAX_VELOCITY, EcuCal
 from firmware_py.messages import XCP_CMD_FRAME_ID, XCP_RES_FRAME_ID
 from firmware_py.version import ECU_FW_MAJOR, ECU_FW_MINOR, ECU_FW_PATCH
+from firmware_py.xcp import (
+    XCP_DAQ_LISTS_MAX,
+    XCP_EVENT_1MS,
+    XCP_EVENT_CHANNELS,
+    XCP_MAX_CTO,
+    XCP_MAX_DTO,
+    XCP_ODT_ENTRY_SIZE_MAX,
+)
 from hil.bus.load import DATA_BITRATE_DEFAULT, NOMINAL_BITRATE_DEFAULT
 from hil.errors import InputError
 from hil.twin.xcp_memory import Field, fields, target_size
@@ -46,17 +54,11 @@ from hil.twin.xcp_memory import Field, fields, target_size
 MARKER = "/* ECU description written by hil a2l"
 ASAP2_VERSION = (1, 71)
 
-# XCP slave parameters, the values of the XCP slave's firmware_py/xcp.py on its own branch. For the
-# lead: their home is that module once it is merged: import them from there instead.
-XCP_PROTOCOL_VERSION = 0x0104  # the AML's keywords are XCP 1.4's (XCP on CAN FD needs 1.2 or later)
+# The A2L's XCP parameters: the slave's own (firmware_py/xcp.py) where it has them; the AML's
+# protocol and transport layer versions name the keyword set (XCP 1.4's; XCP on CAN FD needs 1.2+).
+XCP_PROTOCOL_VERSION = 0x0104
 XCP_TRANSPORT_VERSION = 0x0104
-XCP_MAX_CTO = 64  # a whole CAN FD frame
-XCP_MAX_DTO = 64
 XCP_TIMEOUTS_MS = (1000, 200, 200, 200, 200, 200, 200)  # T1..T7
-XCP_MAX_DAQ = 4  # XCP_DAQ_LISTS_MAX
-XCP_MAX_ODT_ENTRY_SIZE = 59  # XCP_ODT_ENTRY_SIZE_MAX: MAX_DTO - PID - a 4-byte time stamp
-XCP_EVENT_1MS = 0  # the 1 ms task's event channel
-XCP_EVENT_CHANNELS = 1
 XCP_EVENT_NAME = "1ms"
 XCP_EVENT_CYCLE = 1
 XCP_EVENT_TIME_UNIT = 6  # 1 ms
@@ -382,10 +384,10 @@ def _if_data_module() -> list[str]:
         *(f"        OPTIONAL_CMD {cmd}" for cmd in XCP_OPTIONAL_COMMANDS),
         "      /end PROTOCOL_LAYER",
         "      /begin DAQ",
-        f"        DYNAMIC {XCP_MAX_DAQ} {XCP_EVENT_CHANNELS} 0",
+        f"        DYNAMIC {XCP_DAQ_LISTS_MAX} {XCP_EVENT_CHANNELS} 0",
         "        OPTIMISATION_TYPE_DEFAULT ADDRESS_EXTENSION_FREE",
         "        IDENTIFICATION_FIELD_TYPE_ABSOLUTE GRANULARITY_ODT_ENTRY_SIZE_DAQ_BYTE",
-        f"        {XCP_MAX_ODT_ENTRY_SIZE}",
+        f"        {XCP_ODT_ENTRY_SIZE_MAX}",
         "        OVERLOAD_INDICATION_EVENT",
         f"        /begin TIMESTAMP_SUPPORTED {XCP_TIMESTAMP_TICKS} SIZE_DWORD UNIT_1MS",
         "        /end TIMESTAMP_SUPPORTED",

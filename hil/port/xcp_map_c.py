@@ -10,6 +10,7 @@ the target offset).
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -69,10 +70,15 @@ def header() -> str:
 
 
 def main(argv=None) -> int:
-    args = sys.argv[1:] if argv is None else argv
-    out = Path(args[0]) if args else OUT
-    write_atomic(out, header())
-    print(f"wrote {out}")
+    p = argparse.ArgumentParser(prog="python -m hil.port.xcp_map_c", description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, default=OUT, help=f"the header to write (default {OUT})")
+    args = p.parse_args(argv)
+    if args.out.is_dir():
+        p.error(f"--out {args.out}: is a directory")
+    if not args.out.parent.is_dir():
+        p.error(f"--out {args.out}: no directory {args.out.parent}")
+    write_atomic(args.out, header())
+    print(f"wrote {args.out}")
     return 0
 
 

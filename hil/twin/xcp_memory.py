@@ -35,6 +35,16 @@ from dataclasses import dataclass
 
 from firmware_py.ecu import EcuState
 from firmware_py.ecu_cal import EcuCal, ecu_cal_image
+from firmware_py.xcp import (
+    XCP_ERR_MODE_NOT_VALID,
+    XCP_ERR_PAGE_NOT_VALID,
+    XCP_ERR_SEGMENT_NOT_VALID,
+    XCP_ERR_WRITE_PROTECTED,
+    XCP_OK,
+    XCP_PAGE_MODE_ALL,
+    XCP_PAGE_MODE_ECU,
+    XCP_PAGE_MODE_XCP,
+)
 from firmware_py.xcp_map import (
     ECU_CAL_REF_ADDR,
     ECU_CAL_WORK_ADDR,
@@ -49,18 +59,6 @@ from firmware_py.xcp_map import (
     XCP_ID_TYPE_A2L_NAME,
 )
 from hil.twin.build import ctypes_struct, parse_c_type, struct_registry
-
-# XCP's SET_CAL_PAGE mode bits and the error codes the page calls return (ASAM MCD-1 XCP, Part 2).
-# For the lead: their home is the XCP slave's constants (firmware_py/xcp.py) once it is merged;
-# import them from there.
-XCP_PAGE_MODE_ECU = 0x01
-XCP_PAGE_MODE_XCP = 0x02
-XCP_PAGE_MODE_ALL = 0x80
-XCP_ERR_OK = 0x00
-XCP_ERR_PAGE_NOT_VALID = 0x26
-XCP_ERR_MODE_NOT_VALID = 0x27
-XCP_ERR_SEGMENT_NOT_VALID = 0x28
-XCP_ERR_WRITE_PROTECTED = 0x23
 
 _SIGNED = {"int8_t", "int16_t", "int32_t", "int64_t"}
 _SIZES = {"bool": 1, "uint8_t": 1, "int8_t": 1, "uint16_t": 2, "int16_t": 2}
@@ -376,7 +374,7 @@ class PyXcpApp:
             self.ecu_page = page
         if mode & XCP_PAGE_MODE_XCP:
             self.xcp_page = page
-        return XCP_ERR_OK
+        return XCP_OK
 
     def get_cal_page(self, segment: int, mode: int) -> int:
         """GET_CAL_PAGE: the page of ``segment`` for ``mode`` (exactly one of ECU, XCP), or -1."""
@@ -400,7 +398,7 @@ class PyXcpApp:
             return XCP_ERR_PAGE_NOT_VALID
         if src_page == XCP_CAL_PAGE_REFERENCE:
             self.working[:] = self.reference
-        return XCP_ERR_OK
+        return XCP_OK
 
     def ecu_cal_image(self) -> bytes:
         """The bytes of the page the ECU is to run on (``ecu_page``; :func:`block_of_image` makes
@@ -514,58 +512,58 @@ class CXcpApp:
 
 
 class PilXcpApp:
-    """The C app on the emulated Cortex-M4 (``pil_xcp_*`` of the harness) of a :class:`~hil.twin.pil.PilTwin`
+    """The C app on the emulated Cortex-M4 (``pil_xapp_*`` of the harness) of a :class:`~hil.twin.pil.PilTwin`
     whose :meth:`~hil.twin.pil.PilTwin.ecu_init` ran, with :class:`PyXcpApp`'s interface."""
 
     def __init__(self, target) -> None:
         self.target = target
-        self.buf_max = target.symbols["pil_xcp_buf"][1]
-        target._run("pil_xcp_init")
+        self.buf_max = target.symbols["pil_xapp_buf"][1]
+        target._run("pil_xapp_init")
 
     def _args(self, *values: int) -> None:
-        self.target.uc.mem_write(self.target._addr("pil_xcp_args"), bytes(v & 0xFF for v in values))
+        self.target.uc.mem_write(self.target._addr("pil_xapp_args"), bytes(v & 0xFF for v in values))
 
     def _set(self, addr: int, ext: int, n: int) -> None:
         if n > self.buf_max:
             raise ValueError(f"{n} bytes in one access, the harness buffer holds {self.buf_max}")
-        self.target._write_u32("pil_xcp_addr", addr & 0xFFFFFFFF)
-        self.target.uc.mem_write(self.target._addr("pil_xcp_ext"), bytes([ext & 0xFF]))
-        self.target._write_u32("pil_xcp_n", n)
+        self.target._write_u32("pil_xapp_addr", addr & 0xFFFFFFFF)
+        self.target.uc.mem_write(self.target._addr("pil_xapp_ext"), bytes([ext & 0xFF]))
+        self.target._write_u32("pil_xapp_n", n)
 
     def read(self, addr: int, ext: int, n: int, out, pos: int) -> int:
         self._set(addr, ext, n)
-        self.target._run("pil_xcp_read")
-        ok = self.target._read_i32("pil_xcp_ret")
+        self.target._run("pil_xapp_read")
+        ok = self.target._read_i32("pil_xapp_ret")
         if ok:
-            out[pos : pos + n] = self.target._read("pil_xcp_buf", n)
+            out[pos : pos + n] = self.target._read("pil_xapp_buf", n)
         return ok
 
     def write(self, addr: int, ext: int, data, pos: int, n: int) -> int:
         self._set(addr, ext, n)
-        self.target.uc.mem_write(self.target._addr("pil_xcp_buf"), bytes(data[pos : pos + n]))
-        self.target._run("pil_xcp_write")
-        return self.target._read_i32("pil_xcp_ret")
+        self.target.uc.mem_write(self.target._addr("pil_xapp_buf"), bytes(data[pos : pos + n]))
+        self.target._run("pil_xapp_write")
+        return self.target._read_i32("pil_xapp_ret")
 
     def get_id(self, id_type: int):
         self._args(id_type)
-        self.target._run("pil_xcp_get_id")
-        n = self.target._read_i32("pil_xcp_ret")
+        self.target._run("pil_xapp_get_id")
+        n = self.target._read_i32("pil_xapp_ret")
         if n == 0:
             return 0, 0, 0
-        addr = struct.unpack("<I", self.target._read("pil_xcp_addr", 4))[0]
-        return n, addr, self.target._read("pil_xcp_ext", 1)[0]
+        addr = struct.unpack("<I", self.target._read("pil_xapp_addr", 4))[0]
+        return n, addr, self.target._read("pil_xapp_ext", 1)[0]
 
     def set_cal_page(self, segment: int, page: int, mode: int) -> int:
         self._args(segment, page, mode)
-        self.target._run("pil_xcp_set_cal_page")
-        return self.target._read_i32("pil_xcp_ret")
+        self.target._run("pil_xapp_set_cal_page")
+        return self.target._read_i32("pil_xapp_ret")
 
     def get_cal_page(self, segment: int, mode: int) -> int:
         self._args(segment, mode)
-        self.target._run("pil_xcp_get_cal_page")
-        return self.target._read_i32("pil_xcp_ret")
+        self.target._run("pil_xapp_get_cal_page")
+        return self.target._read_i32("pil_xapp_ret")
 
     def copy_cal_page(self, src_segment: int, src_page: int, dst_segment: int, dst_page: int) -> int:
         self._args(src_segment, src_page, dst_segment, dst_page)
-        self.target._run("pil_xcp_copy_cal_page")
-        return self.target._read_i32("pil_xcp_ret")
+        self.target._run("pil_xapp_copy_cal_page")
+        return self.target._read_i32("pil_xapp_ret")
