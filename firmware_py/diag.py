@@ -240,7 +240,7 @@ def _functional_single_frame(diag: DiagState, data) -> int:
     """The payload's length of a functional single frame copied to ``func``; 0 for any other
     frame (ISO 15765-2: functional requests are single frames; CAN FD escape above 8 bytes)."""
     dl = len(data)
-    if not isotp_can_dl_ok(dl):
+    if dl == 0 or not isotp_can_dl_ok(dl):
         return 0
     if dl <= 8:
         if (data[0] >> 4) != 0:
