@@ -21,12 +21,18 @@
  * answer's length in pil_uds_ret; the server's fault memory pil_uds_dem (dem_init on no image at
  * pil_uds_init), pil_uds_report() reports event pil_uds_event with status pil_uds_status and the
  * snapshot pil_uds_snap, pil_uds_nv_write() writes its image (clears dirty), pil_uds_poll() polls.
+ * pil_diag_*() run the diagnostic task (diag.h) on pil_diag beside ecu_step: pil_diag_init() on the
+ * fault memory's image pil_diag_image[0..pil_diag_image_len) (length 0: none; the verdict in
+ * pil_diag_ret), pil_diag_step() after pil_step() on the same pil_rx[0..pil_n_rx) and pil_state,
+ * its frames in pil_diag_tx[] / pil_diag_n_tx and its status in pil_diag_status,
+ * pil_diag_nv_image() writes the image into pil_diag_image (clears dirty; DEM_OK in pil_diag_ret).
  */
 #include "body_control.h"
 #include "calibration.h"
 #include "current_generator.h"
 #include "ecu.h"
 #include "dem.h"
+#include "diag.h"
 #include "dids.h"
 #include "isotp.h"
 #include "skyhook.h"
@@ -62,6 +68,9 @@ void pil_uds_tick(void);
 void pil_uds_poll(void);
 void pil_uds_report(void);
 void pil_uds_nv_write(void);
+void pil_diag_init(void);
+void pil_diag_step(void);
+void pil_diag_nv_image(void);
 
 extern uint32_t _estack;
 extern uint32_t _sidata;
@@ -108,6 +117,14 @@ dem_snapshot_t pil_uds_snap;
 uint8_t pil_uds_event;
 uint8_t pil_uds_status;
 uint8_t pil_uds_image[DEM_NV_IMAGE_SIZE];
+#define PIL_DIAG_IMAGE_MAX (DEM_NV_IMAGE_SIZE + 8u) /* room for an image of a wrong length */
+diag_state_t pil_diag;
+uint8_t pil_diag_image[PIL_DIAG_IMAGE_MAX];
+uint32_t pil_diag_image_len;
+can_frame_t pil_diag_tx[DIAG_TX_MAX_FRAMES];
+uint32_t pil_diag_n_tx;
+int32_t pil_diag_status;
+int32_t pil_diag_ret;
 
 typedef void (*pil_vector_t)(void);
 
@@ -265,6 +282,25 @@ void pil_uds_report(void)
 void pil_uds_nv_write(void)
 {
     pil_uds_ret = (uint32_t)dem_nv_write(&pil_uds_dem, pil_uds_image, sizeof(pil_uds_image));
+}
+
+void pil_diag_init(void)
+{
+    const size_t len = (pil_diag_image_len < PIL_DIAG_IMAGE_MAX) ? pil_diag_image_len : PIL_DIAG_IMAGE_MAX;
+    pil_diag_ret = diag_init(&pil_diag, (len == 0u) ? NULL : pil_diag_image, len);
+}
+
+void pil_diag_step(void)
+{
+    size_t n_tx = 0u;
+    const size_t n_rx = pil_n_rx > PIL_RX_MAX ? PIL_RX_MAX : pil_n_rx;
+    pil_diag_status = diag_step(&pil_diag, &pil_state, pil_rx, n_rx, pil_diag_tx, DIAG_TX_MAX_FRAMES, &n_tx);
+    pil_diag_n_tx = (uint32_t)n_tx;
+}
+
+void pil_diag_nv_image(void)
+{
+    pil_diag_ret = diag_nv_image(&pil_diag, pil_diag_image, sizeof(pil_diag_image));
 }
 
 void Reset_Handler(void)

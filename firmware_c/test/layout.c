@@ -5,6 +5,7 @@
  *        hil/port/pil.py (Cortex-M4 ELF) to check the C_TYPES layouts of firmware_py.
  */
 #include "dem.h"
+#include "diag.h"
 #include "fw_types.h"
 #include "dids.h"
 #include "isotp.h"
@@ -44,3 +45,4 @@ TWIN_SIZEOF(dem_event_config_t);
 TWIN_SIZEOF(dem_snapshot_t);
 TWIN_SIZEOF(dem_entry_t);
 TWIN_SIZEOF(dem_state_t);
+TWIN_SIZEOF(diag_state_t);

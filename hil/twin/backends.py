@@ -7,6 +7,16 @@
 The state has the field names of ``firmware_py.ecu.EcuState`` in every backend (a ctypes
 ``ecu_state_t`` for the C ones), so the node reads its state and counters the same way.
 
+The diagnostic task (``firmware_py/diag.py``, ``firmware_c/diag.c``) runs beside it, after
+``ecu_step`` in the same tick: ``diag_init(image) -> (diag, nv_result)`` (the fault memory's
+image, None for none; after ``ecu_init``, which on ``pil`` resets the whole MCU),
+``diag_step(diag, state, rx_frames) -> tx_frames`` (the tick's frames, the ECU's state after
+its ``ecu_step``), ``diag_nv_image(diag) -> bytes | None`` (the image when it changed since
+the last one, which clears the flag; None otherwise) and ``diag_reset_request(diag) -> int``
+(``UDS_RESET_*``, 0: none). ``diag`` has the field names of ``firmware_py.diag.DiagState``
+in every backend (a ctypes ``diag_state_t`` for the C ones; on ``pil`` the copy of the
+target's, read back after every call).
+
 Every backend hands the calibration's block to ``ecu_init``; nothing rewrites a firmware's
 globals, so any number of firmwares with different calibrations can run in one process.
 
@@ -65,6 +75,27 @@ class PythonFirmware:
 
         return ecu_step(state, rx_frames)
 
+    def diag_init(self, image: bytes | None = None) -> tuple:
+        from firmware_py.diag import DiagState, diag_init
+
+        diag = DiagState()
+        return diag, diag_init(diag, None if image is None else bytes(image))
+
+    def diag_step(self, diag, state, rx_frames) -> list:
+        from firmware_py.diag import diag_step
+
+        return diag_step(diag, state, rx_frames)
+
+    def diag_nv_image(self, diag) -> bytes | None:
+        from firmware_py.diag import diag_nv_dirty, diag_nv_image
+
+        return bytes(diag_nv_image(diag)) if diag_nv_dirty(diag) else None
+
+    def diag_reset_request(self, diag) -> int:
+        from firmware_py.diag import diag_reset_request
+
+        return diag_reset_request(diag)
+
     def close(self) -> None:
         pass
 
@@ -90,6 +121,21 @@ class _CFirmware:
 
     def ecu_step(self, state, rx_frames) -> list:
         return self.twin.ecu_step(state, rx_frames)
+
+    def diag_init(self, image: bytes | None = None) -> tuple:
+        try:
+            return self.twin.diag_init(image)
+        except (BuildError, RuntimeError) as exc:
+            raise FirmwareError(f"{self.name} firmware: {exc}") from None
+
+    def diag_step(self, diag, state, rx_frames) -> list:
+        return self.twin.diag_step(diag, state, rx_frames)
+
+    def diag_nv_image(self, diag) -> bytes | None:
+        return self.twin.diag_nv_image(diag)
+
+    def diag_reset_request(self, diag) -> int:
+        return self.twin.diag_reset_request(diag)
 
     def close(self) -> None:
         pass

@@ -81,6 +81,7 @@ FIRMWARE_MODULES = (
     "uds",
     "dids",
     "dem",
+    "diag",
 )
 ZIG = (sys.executable, "-m", "ziglang")
 ZIG_PACKAGE = "ziglang"
@@ -596,6 +597,32 @@ def _dem_signatures(dem_t, snapshot_t) -> dict:
     }
 
 
+def _diag_signatures(diag_t, state_t) -> dict:
+    """``(argtypes, restype)`` of the diagnostic task's functions (``firmware_c/diag.h``)."""
+    c = ctypes
+    p = c.POINTER
+    u32p = p(c.c_uint32)
+    return {
+        "diag_init": ([p(diag_t), p(c.c_uint8), c.c_size_t], c.c_uint8),
+        "diag_monitors": ([p(diag_t), p(state_t), u32p, u32p], c.c_int),
+        "diag_step": (
+            [p(diag_t), p(state_t), p(CanFrame), c.c_size_t, p(CanFrame), c.c_size_t, p(c.c_size_t)],
+            c.c_int,
+        ),
+        "diag_nv_dirty": ([p(diag_t)], c.c_uint8),
+        "diag_nv_image": ([p(diag_t), p(c.c_uint8), c.c_size_t], c.c_int32),
+        "diag_reset_request": ([p(diag_t)], c.c_uint8),
+    }
+
+
+def image_buffer(image: bytes | None):
+    """``(pointer, length)`` of a fault memory image for ``diag_init``/``dem_init`` (None: no image)."""
+    if image is None:
+        return None, 0
+    data = bytes(image)
+    return (ctypes.c_uint8 * max(len(data), 1)).from_buffer_copy(data or b"\0"), len(data)
+
+
 #: Fixed-point helpers: ``name: (argtypes, restype)``.
 FIXED_POINT_SIGNATURES = {
     "ssat": ((ctypes.c_int64, ctypes.c_uint32), ctypes.c_int32),
@@ -652,6 +679,7 @@ LAYOUT_TYPES = (
     "dem_snapshot_t",
     "dem_entry_t",
     "dem_state_t",
+    "diag_state_t",
 )
 #: The calibration block of a library or ELF (calibration.c), in the ``.ecu_cal`` section.
 CAL_SYMBOL = "ECU_CAL"
@@ -719,6 +747,7 @@ class CTwin:
                 self.struct_types["dem_state_t"],
             )
         )
+        sigs.update(_diag_signatures(self.struct_types["diag_state_t"], self.state_t))
         for name, (argtypes, restype) in sigs.items():
             fn = getattr(self.lib, name)
             fn.argtypes = argtypes
@@ -727,6 +756,7 @@ class CTwin:
         self._tx = (CanFrame * TX_CAPACITY)()
         self._n_tx = ctypes.c_size_t(0)
         self._edge_state = None
+        self._diag_tx = None
 
     def sizeof(self, c_name: str) -> int:
         """``sizeof`` of a type as the compiler laid it out (``twin_sizeof_<name>``)."""
@@ -777,6 +807,49 @@ class CTwin:
         if rc != 0:
             raise BuildError(f"ecu_step returned {rc}")
         return frames_from_c(self._tx, self._n_tx.value)
+
+    def diag_init(self, image: bytes | None = None) -> tuple:
+        """A diagnostic task's state (a ctypes ``diag_state_t``) set up by ``diag_init`` on the
+        fault memory's ``image`` (None: none kept), and ``diag_init``'s ``DEM_NV_*`` verdict."""
+        diag = self.struct_types["diag_state_t"]()
+        buffer, length = image_buffer(image)
+        return diag, self.lib.diag_init(ctypes.byref(diag), buffer, length)
+
+    def diag_step(self, diag, state, rx_frames) -> list:
+        """One ``diag_step`` after ``ecu_step(state, rx_frames)``: the frames to send."""
+        from firmware_py.diag import DIAG_TX_MAX_FRAMES
+
+        if self._diag_tx is None:
+            self._diag_tx = (CanFrame * DIAG_TX_MAX_FRAMES)()
+        rx = frames_to_c(rx_frames)
+        rc = self.lib.diag_step(
+            ctypes.byref(diag),
+            ctypes.byref(state),
+            rx,
+            len(rx_frames),
+            self._diag_tx,
+            DIAG_TX_MAX_FRAMES,
+            ctypes.byref(self._n_tx),
+        )
+        if rc != 0:
+            raise BuildError(f"diag_step returned {rc}")
+        return frames_from_c(self._diag_tx, self._n_tx.value)
+
+    def diag_nv_image(self, diag) -> bytes | None:
+        """The fault memory's image when it changed since the last one (``diag_nv_image``
+        clears the flag), else None."""
+        from firmware_py.dem import DEM_NV_IMAGE_SIZE
+
+        if self.lib.diag_nv_dirty(ctypes.byref(diag)) == 0:
+            return None
+        image = (ctypes.c_uint8 * DEM_NV_IMAGE_SIZE)()
+        rc = self.lib.diag_nv_image(ctypes.byref(diag), image, DEM_NV_IMAGE_SIZE)
+        if rc != 0:
+            raise BuildError(f"diag_nv_image returned {rc}")
+        return bytes(image)
+
+    def diag_reset_request(self, diag) -> int:
+        return self.lib.diag_reset_request(ctypes.byref(diag))
 
     def fields(self, state) -> dict:
         """Trace and state of the last tick, as ``vectors.trace_fields`` and ``state_fields``."""

@@ -16,6 +16,12 @@ With ``count_instructions=True`` a unicorn code hook counts the instructions of 
 measures the production call: the harness then passes ``NULL`` for the trace
 (``pil_trace_on = 0``), so the test hook's copies and the current generator's trace
 intermediates are not counted, and :meth:`PilTwin.fields` holds no trace.
+The diagnostic task runs beside it on the same target (``pil_diag_*`` of the harness):
+:meth:`PilTwin.diag_init` after :meth:`PilTwin.ecu_init` (whose machine reset clears the RAM),
+then :meth:`PilTwin.diag_step` after each :meth:`PilTwin.ecu_step` on the frames already in
+the harness's receive buffer; its diagnostic state is the host copy of ``pil_diag`` read back
+after every call, and with ``count_instructions=True`` the instructions of every
+``pil_diag_step`` are :attr:`PilTwin.diag_step_instructions`.
 :func:`elf_sections` reads ``.text``, ``.rodata``, ``.data`` and ``.bss`` with pyelftools,
 and :func:`elf_breakdown` splits them into the firmware, the harness and compiler-rt.
 """
@@ -197,7 +203,12 @@ class PilTwin:
         cache: dict = {}
         self.state_t = ctypes_struct("ecu_state_t", ctypes.c_uint32, cache)
         self.trace_t = ctypes_struct("ecu_trace_t", ctypes.c_uint32, cache)
-        for name, ctype in (("pil_state", self.state_t), ("pil_trace", self.trace_t)):
+        self.diag_t = ctypes_struct("diag_state_t", ctypes.c_uint32, cache)
+        for name, ctype in (
+            ("pil_state", self.state_t),
+            ("pil_trace", self.trace_t),
+            ("pil_diag", self.diag_t),
+        ):
             if self.symbols[name][1] != ctypes.sizeof(ctype):
                 raise PilError(
                     f"{name} is {self.symbols[name][1]} B in the ELF, C_TYPES lay it out in "
@@ -211,10 +222,13 @@ class PilTwin:
         self.count_instructions = count_instructions
         self.instructions = 0
         self.step_instructions: list[int] = []
+        self.diag_step_instructions: list[int] = []
         if count_instructions:
             self.uc.hook_add(UC_HOOK_CODE, self._count, begin=FLASH_BASE, end=FLASH_BASE + FLASH_SIZE - 1)
         self.trace = self.trace_t()
         self._state = None
+        self._diag = None
+        self._rx = None  # the frames in pil_rx[], as the last step got them
 
     def _count(self, uc, address, size, user_data) -> None:
         self.instructions += 1
@@ -292,6 +306,8 @@ class PilTwin:
             self.uc.mem_write(address, data)
         self.uc.mem_write(RAM_BASE + RAM_SIZE - STACK_PAINT_BYTES, bytes([STACK_PAINT]) * STACK_PAINT_BYTES)
         self._run("pil_reset")
+        self._diag = None
+        self._rx = None
         if image is not None:
             size = self.symbols["pil_cal"][1]
             if len(image) != size:
@@ -318,16 +334,7 @@ class PilTwin:
         """One ``ecu_step`` on the target; ``state`` is the copy :meth:`ecu_init` returned."""
         if state is not self._state:
             raise PilError("the emulated MCU holds one ECU: pass the state its ecu_init returned")
-        if len(rx_frames) > self.rx_max:
-            raise PilError(f"{len(rx_frames)} frames in one tick, the harness buffer holds {self.rx_max}")
-        array = (CanFrame * max(len(rx_frames), 1))()
-        for i, (can_id, data) in enumerate(rx_frames):
-            array[i].can_id = can_id & 0xFFFFFFFF
-            array[i].len = min(len(data), 255)
-            payload = bytes(data[:64])
-            ctypes.memmove(array[i].data, payload, len(payload))
-        self.uc.mem_write(self._addr("pil_rx"), bytes(array))
-        self._write_u32("pil_n_rx", len(rx_frames))
+        self._write_rx(rx_frames)
         n = self._run("pil_step")
         if self.count_instructions:
             self.step_instructions.append(n)
@@ -347,6 +354,85 @@ class PilTwin:
             ctypes.sizeof(self.trace_t),
         )
         return frames_from_c(tx, n_tx)
+
+    def _write_rx(self, rx_frames) -> None:
+        """The tick's frames into ``pil_rx[]``/``pil_n_rx`` (kept: :meth:`diag_step` reuses them)."""
+        if len(rx_frames) > self.rx_max:
+            raise PilError(f"{len(rx_frames)} frames in one tick, the harness buffer holds {self.rx_max}")
+        array = (CanFrame * max(len(rx_frames), 1))()
+        for i, (can_id, data) in enumerate(rx_frames):
+            array[i].can_id = can_id & 0xFFFFFFFF
+            array[i].len = min(len(data), 255)
+            payload = bytes(data[:64])
+            ctypes.memmove(array[i].data, payload, len(payload))
+        self.uc.mem_write(self._addr("pil_rx"), bytes(array))
+        self._write_u32("pil_n_rx", len(rx_frames))
+        self._rx = [(can_id, bytes(data)) for can_id, data in rx_frames]
+
+    def _read_diag(self) -> None:
+        ctypes.memmove(
+            ctypes.addressof(self._diag),
+            self._read("pil_diag", ctypes.sizeof(self.diag_t)),
+            ctypes.sizeof(self.diag_t),
+        )
+
+    def diag_init(self, image: bytes | None = None) -> tuple:
+        """``diag_init`` on the target with the fault memory's ``image`` (None: none kept),
+        after :meth:`ecu_init`; a host copy of ``pil_diag`` and the ``DEM_NV_*`` verdict."""
+        if self._state is None:
+            raise PilError("diag_init before ecu_init: the emulated MCU's reset would clear it")
+        data = b"" if image is None else bytes(image)
+        room = self.symbols["pil_diag_image"][1]
+        self.uc.mem_write(self._addr("pil_diag_image"), data[:room])
+        self._write_u32("pil_diag_image_len", min(len(data), room))
+        self._run("pil_diag_init")
+        self._diag = self.diag_t()
+        self._read_diag()
+        return self._diag, self._read_i32("pil_diag_ret")
+
+    def _check_diag(self, diag) -> None:
+        if diag is None or diag is not self._diag:
+            raise PilError("the emulated MCU holds one diagnostic task: pass what its diag_init returned")
+
+    def diag_step(self, diag, state, rx_frames) -> list:
+        """One ``diag_step`` after :meth:`ecu_step` on the same frames (already in ``pil_rx[]``;
+        written again when they are other ones)."""
+        self._check_diag(diag)
+        if state is not self._state:
+            raise PilError("the emulated MCU holds one ECU: pass the state its ecu_init returned")
+        frames = [(can_id, bytes(data)) for can_id, data in rx_frames]
+        if frames != self._rx:
+            self._write_rx(frames)
+        n = self._run("pil_diag_step")
+        if self.count_instructions:
+            self.diag_step_instructions.append(n)
+        rc = self._read_i32("pil_diag_status")
+        if rc != 0:
+            raise PilError(f"diag_step returned {rc} on the target")
+        self._read_diag()
+        n_tx = struct.unpack("<I", self._read("pil_diag_n_tx", 4))[0]
+        count = self.symbols["pil_diag_tx"][1] // ctypes.sizeof(CanFrame)
+        tx = (CanFrame * count).from_buffer_copy(self._read("pil_diag_tx", count * ctypes.sizeof(CanFrame)))
+        return frames_from_c(tx, n_tx)
+
+    def diag_nv_image(self, diag) -> bytes | None:
+        """The fault memory's image when it changed since the last one (``diag_nv_image`` on
+        the target clears the flag), else None."""
+        self._check_diag(diag)
+        if diag.dem.dirty == 0:
+            return None
+        self._run("pil_diag_nv_image")
+        rc = self._read_i32("pil_diag_ret")
+        if rc != 0:
+            raise PilError(f"diag_nv_image returned {rc} on the target")
+        self._read_diag()
+        from firmware_py.dem import DEM_NV_IMAGE_SIZE
+
+        return self._read("pil_diag_image", DEM_NV_IMAGE_SIZE)
+
+    def diag_reset_request(self, diag) -> int:
+        self._check_diag(diag)
+        return diag.srv.reset_request
 
     def fields(self, state) -> dict:
         """Trace and state of the last tick, named as ``hil.port.vectors`` names them."""
