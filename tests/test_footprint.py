@@ -224,6 +224,34 @@ def test_m4_instructions_are_pils_count(m4_report, pil_counted_run):
     assert m4_report["worst_tick_events"]["coprocessor"] == 0  # integer firmware
 
 
+#: Measured with zig 0.17 -Os (instructions per pil_diag_step, harness included): worst 3875 (the
+#: read of every identifier at once), median 1115 over the golden roll ticks. A regression bound.
+DIAG_WORST_INSTRUCTIONS_MAX = 6000
+
+
+@pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker
+def test_m4_diag_step_beside_ecu_step(m4_report):
+    """The diagnostic task after every ecu_step: each scripted request answered positively (the
+    clear through one ResponsePending), its counts, its code and its state's RAM."""
+    from firmware_py.diag import DiagState
+    from hil.twin import pil
+
+    diag = m4_report["diag"]
+    assert diag["requests"] == len(fp.diag_session_requests())
+    assert diag["answers"] == {"positive": diag["requests"], "pending": 1}
+    assert len(diag["step_instructions"]) == m4_report["ticks"]
+    ins, best, worst = diag["instructions"], diag["cycles_best"], diag["cycles_worst"]
+    assert 0 < ins["min"] <= ins["median"] <= ins["max"] <= DIAG_WORST_INSTRUCTIONS_MAX
+    assert ins["max"] <= best["max"] <= worst["max"]
+    assert worst["max"] < diag["both_worst"] <= worst["max"] + m4_report["cycles_worst"]["max"]
+    symbols = pil.elf_symbols(m4_report["elf"])
+    functions = [
+        size for name, (_a, size, kind) in symbols.items() if kind == "STT_FUNC" and name.startswith("diag_")
+    ]
+    assert diag["text"] == sum(functions) > 0 and len(functions) >= 5  # the five external functions at least
+    assert diag["state_bytes"] == fp.struct_layout(DiagState).size
+
+
 @pytest.mark.xdist_group("m4_runs")  # the session's emulated runs (tests/conftest.py), on one worker
 def test_m4_classes_agree_with_llvm_objdump(m4_report):
     """Every instruction of .text classed as llvm-objdump's mnemonic says (when installed)."""
@@ -315,6 +343,10 @@ def test_command_m4_prints_the_report(m4_report, monkeypatch, capsys, tmp_path):
     assert f"instructions        worst {ins['max']:6d}" in out
     assert "cycles, worst case" in out and "CPU load per 1 ms tick at 168 MHz STM32F4" in out
     assert "Not modelled: flash wait states" in out
+    diag = m4_report["diag"]
+    assert f"Per diag_step after it, a scripted diagnostic session ({diag['requests']} requests" in out
+    assert f"instructions        worst {diag['instructions']['max']:6d}" in out
+    assert f"diag.c: .text {diag['text']} B" in out and f"diag_state_t {diag['state_bytes']} B" in out
     assert "ecu_state_t" not in out  # the host estimate is the default target's
 
 

@@ -49,6 +49,19 @@ Cortex-M4 target (``hil footprint --target cortex-m4``)
     168 MHz has 5, hidden by the ART accelerator only on a prefetch or cache hit), bus
     contention, interrupts, and the data dependence of the divide beyond its 2-12 range.
     CPU load per 1 ms tick = cycles / (:data:`M4_CLOCK_HZ` x :data:`TICK_S`).
+
+Diagnostic task on the Cortex-M4 target
+    The same replay runs ``diag_step`` (``firmware_c/diag.c``) after every ``ecu_step`` on a
+    scripted diagnostic session (:func:`diag_session_requests`: every identifier read alone and
+    all at once, the ReadDTCInformation sub-functions, a session change, TesterPresent and
+    ClearDiagnosticInformation, one request every :data:`DIAG_SESSION_PERIOD` ticks from tick
+    :data:`DIAG_SESSION_START`, single frames on ``DIAG_REQ_PHYS``). The tester answers a first
+    frame with a flow control in the next tick, and the host writes the fault memory's image in
+    the tick it is dirty, as a port's main loop does. ``ecu_step`` gets the golden frames
+    alone (its counts are the golden run's); ``diag_step`` gets them with the tester's frame.
+    Reported: instructions and cycles per ``diag_step``, the worst tick of both tasks
+    together, the code of ``diag.c`` (its ``diag_*`` functions; the layers it calls are counted
+    with the firmware) and ``diag_state_t`` (the caller's RAM).
 """
 
 from __future__ import annotations
@@ -550,6 +563,45 @@ def _cycle_twin_class():
     return CyclePilTwin
 
 
+DIAG_SESSION_START = 100  # the first request's tick
+DIAG_SESSION_PERIOD = 50  # ticks between two requests
+
+
+def diag_session_requests() -> list[bytes]:
+    """The scripted session's requests, in order (UDS payloads)."""
+    from firmware_py.dem import DEM_EVENT_SENSOR_TIMEOUT, dem_dtc_of_event
+    from firmware_py.dids import DIDS
+
+    dtc = dem_dtc_of_event(DEM_EVENT_SENSOR_TIMEOUT).to_bytes(3, "big")
+    out = [bytes([0x22, did >> 8, did & 0xFF]) for did, _size in DIDS]
+    out.append(b"\x22" + b"".join(did.to_bytes(2, "big") for did, _size in DIDS))  # a multi-frame answer
+    out += [
+        bytes([0x19, 0x01, 0xFF]),
+        bytes([0x19, 0x02, 0xFF]),
+        bytes([0x19, 0x04]) + dtc + b"\xff",
+        bytes([0x19, 0x06]) + dtc + b"\xff",
+        bytes([0x19, 0x0A]),
+        bytes([0x10, 0x03]),
+        bytes([0x3E, 0x00]),
+        bytes([0x14, 0xFF, 0xFF, 0xFF]),
+        bytes([0x19, 0x02, 0xFF]),
+    ]
+    return out
+
+
+def _single_frame(payload: bytes) -> bytes:
+    """``payload`` in one ISO-TP single frame (classic up to 7 bytes, else the CAN FD escape),
+    padded with 0xCC to its CAN FD length."""
+    from firmware_py.isotp import isotp_padded_length
+
+    frame = bytes([len(payload)]) + payload if len(payload) <= 7 else bytes([0, len(payload)]) + payload
+    return frame + b"\xcc" * (isotp_padded_length(len(frame)) - len(frame))
+
+
+def _stats(values: list) -> dict:
+    return {"max": max(values), "median": statistics.median(values), "min": min(values)}
+
+
 def m4_footprint(
     build_dir: Path | None = None, ticks_csv: Path = GOLDEN_TICKS_CSV, image: bytes | None = None
 ) -> dict:
@@ -569,16 +621,46 @@ def m4_footprint(
         raise build_c.BuildError(reason)
     elf = pil.build_pil_elf(default_build_dir() if build_dir is None else build_dir)
     target = _cycle_twin_class()(elf)
+    from firmware_py.messages import DIAG_REQ_PHYS_FRAME_ID, DIAG_RESP_PHYS_FRAME_ID
+    from firmware_py.uds import UDS_NEGATIVE, UDS_NRC_RESPONSE_PENDING
+
     state = target.ecu_init(image)
+    diag, _nv_result = target.diag_init(None)
+    requests = diag_session_requests()
+    flow_control = (DIAG_REQ_PHYS_FRAME_ID, bytes([0x30, 0x00, 0x00]) + b"\xcc" * 5)  # CTS, BS 0, STmin 0
     per_step = []
+    per_diag = []
+    due = []  # the tester's frame for the next tick
+    answers = Counter()  # the responses: positive, pending (0x78), negative
     rows = vectors.read_csv(ticks_csv)
-    for row in rows:
+    for k, row in enumerate(rows):
+        rx = vectors.parse_frames(row["rx"])
         before = target.counter.snapshot()
-        tx = target.ecu_step(state, vectors.parse_frames(row["rx"]))
+        tx = target.ecu_step(state, rx)
         if vectors.format_frames(tx) != row["tx"]:
             raise pil.PilError(f"tick {row['tick']}: the target's frames differ from the golden vectors")
         after = target.counter.snapshot()
         per_step.append({e: after[e] - before[e] for e in M4_EVENTS})
+        index, offset = divmod(k - DIAG_SESSION_START, DIAG_SESSION_PERIOD)
+        if offset == 0 and 0 <= index < len(requests):
+            due.append((DIAG_REQ_PHYS_FRAME_ID, _single_frame(requests[index])))
+        diag_rx, due = rx + due, []
+        diag_tx = target.diag_step(diag, state, diag_rx)
+        done = target.counter.snapshot()
+        per_diag.append({e: done[e] - after[e] for e in M4_EVENTS})
+        for can_id, data in diag_tx:
+            if can_id != DIAG_RESP_PHYS_FRAME_ID or data[0] >> 4 > 1:
+                continue  # consecutive frames: the answer was counted at its first frame
+            if data[0] >> 4 == 1:
+                due.append(flow_control)  # a first frame: the tester's clear to send
+            payload = data[2:] if data[0] >> 4 == 1 or data[0] == 0 else data[1:]  # FF, escape, SF
+            if payload[0] != UDS_NEGATIVE:
+                answers["positive"] += 1
+            elif payload[2] == UDS_NRC_RESPONSE_PENDING:
+                answers["pending"] += 1
+            else:
+                answers["negative"] += 1
+        target.diag_nv_image(diag)  # the host's part: the image written while dirty
     instructions = target.step_instructions
     best = [cycles(e) for e in per_step]
     worst = [cycles(e, worst=True) for e in per_step]
@@ -599,6 +681,30 @@ def m4_footprint(
         "worst_tick_events": per_step[worst_tick],
         "step_instructions": list(instructions),
         "stack_bytes": target.stack_high_water(),
+        "diag": _diag_report(target, requests, per_diag, worst) | {"answers": dict(answers)},
+    }
+
+
+def _diag_report(target, requests: list, per_diag: list, ecu_worst: list) -> dict:
+    """The diagnostic task's part of :func:`m4_footprint`."""
+    best = [cycles(e) for e in per_diag]
+    worst = [cycles(e, worst=True) for e in per_diag]
+    both = [a + b for a, b in zip(ecu_worst, worst, strict=True)]
+    text = sum(
+        size
+        for name, (_a, size, kind) in target.symbols.items()
+        if kind == "STT_FUNC" and name.startswith("diag_")
+    )
+    return {
+        "requests": len(requests),
+        "instructions": _stats(target.diag_step_instructions),
+        "cycles_best": _stats(best),
+        "cycles_worst": _stats(worst),
+        "worst_tick": max(range(len(worst)), key=worst.__getitem__),
+        "both_worst": max(both),
+        "text": text,
+        "state_bytes": target.symbols["pil_diag"][1],
+        "step_instructions": list(target.diag_step_instructions),
     }
 
 
@@ -641,6 +747,34 @@ def format_m4_report(m4: dict) -> str:
     )
     events = ", ".join(f"{e} {n}" for e, n in m4["worst_tick_events"].items() if n)
     lines.append(f"  events of the worst tick: {events}")
+    diag = m4["diag"]
+    ins, best, worst = diag["instructions"], diag["cycles_best"], diag["cycles_worst"]
+    lines.append(
+        f"Per diag_step after it, a scripted diagnostic session ({diag['requests']} requests, one every "
+        f"{DIAG_SESSION_PERIOD} ticks from tick {DIAG_SESSION_START}; harness call included)"
+    )
+    lines.append(
+        f"  instructions        worst {ins['max']:6d}  median {ins['median']:8.1f}  min {ins['min']:6d}"
+    )
+    lines.append(
+        f"  cycles, best case   worst {best['max']:6d}  median {best['median']:8.1f}  min {best['min']:6d}"
+    )
+    lines.append(
+        f"  cycles, worst case  worst {worst['max']:6d}  median {worst['median']:8.1f}  min {worst['min']:6d}"
+        f"  (worst at tick {diag['worst_tick']})"
+    )
+    lines.append(
+        f"  ecu_step + diag_step, worst tick: {diag['both_worst']} cycles (worst case), "
+        f"{cpu_load_percent(diag['both_worst']):.2f} % at {M4_CLOCK_NAME}"
+    )
+    lines.append(
+        f"  answers: {diag['answers'].get('positive', 0)} positive, {diag['answers'].get('pending', 0)} "
+        f"ResponsePending, {diag['answers'].get('negative', 0)} negative"
+    )
+    lines.append(
+        f"  diag.c: .text {diag['text']} B (its diag_* functions), no .data/.bss of its own; "
+        f"diag_state_t {diag['state_bytes']} B of the caller's RAM"
+    )
     lines.append("Cycle model: Cortex-M4 TRM (DDI 0439) 3.3, zero wait states (best, worst cycles per event)")
     for event, (lo, hi, row) in M4_CYCLE_MODEL.items():
         lines.append(f"  {event:16s} {lo:2d} {hi:2d}  {row}")
