@@ -38,6 +38,9 @@ PLANT_STATS_NAME = "plant_stats.json"
 ECU_STATS_NAME = "ecu_stats.json"
 #: The ECU node's events, one JSON object a line: its state and every error-counter step.
 ECU_EVENTS_NAME = "ecu_events.jsonl"
+#: The ECU's fault memory image, its non-volatile memory (``firmware_py/dem.py``): written by the
+#: ECU node whenever it changes, read by a restarted ECU (``kill:ECU,restart=``, an ECUReset).
+ECU_NV_NAME = "ecu_nv.bin"
 #: The journal of the fault inserter in the plant's transmit line (runs with faults only).
 PLANT_FAULTS_NAME = "plant_faults.jsonl"
 #: The journal of the fault inserter in the ECU's transmit line (runs with faults only).
@@ -65,6 +68,7 @@ RUN_DIR_NAMES = (
     PLANT_STATS_NAME,
     ECU_STATS_NAME,
     ECU_EVENTS_NAME,
+    ECU_NV_NAME,
     PLANT_FAULTS_NAME,
     ECU_FAULTS_NAME,
     PLANT_SENSOR_FAULTS_NAME,
@@ -143,6 +147,11 @@ class RunDir:
         return self.path / ECU_EVENTS_NAME
 
     @property
+    def ecu_nv(self) -> Path:
+        """``ecu_nv.bin``: the ECU's fault memory image, shared by the ECU and its replacement."""
+        return self.path / ECU_NV_NAME
+
+    @property
     def plant_faults(self) -> Path:
         """``plant_faults.jsonl``: what the plant's fault inserter did (runs with faults)."""
         return self.path / PLANT_FAULTS_NAME
@@ -200,7 +209,9 @@ class HilRunRecord:
     wrote, in the order they started (the first ECU's, then its replacement's);
     ``frames_logged`` the frames the logger wrote to the log; ``bus`` the bus's description
     (a private udsbus, a shared channel, a configured interface); ``hub`` the udsbus hub's
-    counters (:meth:`hil.nodes.run_bus.RunBus.hub_stats`), None on another interface.
+    counters (:meth:`hil.nodes.run_bus.RunBus.hub_stats`), None on another interface;
+    ``diag_steps`` the results of the scenario's scripted diagnostic steps
+    (:meth:`hil.diag.steps.ScriptedTester.results`), ``diag_error`` the tester's error, if any.
     """
 
     files: RunDir
@@ -209,6 +220,8 @@ class HilRunRecord:
     frames_logged: int
     bus: str
     hub: dict | None = None
+    diag_steps: tuple = ()
+    diag_error: str | None = None
 
 
 @dataclass(frozen=True)

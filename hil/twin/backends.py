@@ -3,19 +3,19 @@
 :func:`open_firmware` returns an object with the interface the node steps each tick:
 ``ecu_init() -> state``, ``ecu_step(state, rx_frames) -> tx_frames`` (frames as
 ``[(can_id, bytes)]``), ``name``, ``calibration`` (a :class:`~hil.twin.calibration.Calibration`),
-``rx_capacity`` (frames one step takes at most; None: no limit of its own) and ``close()``.
+``rx_capacity`` (frames one step takes at most; None: no limit of its own) and ``close()``;
+and the diagnostic task that runs after each ``ecu_step`` (``firmware_py/diag.py``):
+``diag_init(image) -> (diag, nv_result)``, ``diag_step(diag, state, rx_frames) -> tx_frames``,
+``diag_nv_image(diag) -> bytes | None`` (the fault memory's image when it changed, which clears
+the change) and ``diag_reset_request(diag) -> UDS_RESET_*``.
 The state has the field names of ``firmware_py.ecu.EcuState`` in every backend (a ctypes
 ``ecu_state_t`` for the C ones), so the node reads its state and counters the same way.
 
-The diagnostic task (``firmware_py/diag.py``, ``firmware_c/diag.c``) runs beside it, after
-``ecu_step`` in the same tick: ``diag_init(image) -> (diag, nv_result)`` (the fault memory's
-image, None for none; after ``ecu_init``, which on ``pil`` resets the whole MCU),
-``diag_step(diag, state, rx_frames) -> tx_frames`` (the tick's frames, the ECU's state after
-its ``ecu_step``), ``diag_nv_image(diag) -> bytes | None`` (the image when it changed since
-the last one, which clears the flag; None otherwise) and ``diag_reset_request(diag) -> int``
-(``UDS_RESET_*``, 0: none). ``diag`` has the field names of ``firmware_py.diag.DiagState``
-in every backend (a ctypes ``diag_state_t`` for the C ones; on ``pil`` the copy of the
-target's, read back after every call).
+The diagnostic object has the field names of ``firmware_py.diag.DiagState`` in every backend:
+a ctypes ``diag_state_t`` for the C ones (``firmware_c/diag.c``), on ``pil`` the host copy of
+the target's, read back after every call; there ``diag_init`` comes after ``ecu_init`` (which
+resets the whole MCU, RAM included) and ``diag_step`` reuses the frames ``ecu_step`` put in the
+harness's receive buffer.
 
 Every backend hands the calibration's block to ``ecu_init``; nothing rewrites a firmware's
 globals, so any number of firmwares with different calibrations can run in one process.
@@ -75,11 +75,11 @@ class PythonFirmware:
 
         return ecu_step(state, rx_frames)
 
-    def diag_init(self, image: bytes | None = None) -> tuple:
+    def diag_init(self, image: bytes | None):
         from firmware_py.diag import DiagState, diag_init
 
         diag = DiagState()
-        return diag, diag_init(diag, None if image is None else bytes(image))
+        return diag, diag_init(diag, image)
 
     def diag_step(self, diag, state, rx_frames) -> list:
         from firmware_py.diag import diag_step
@@ -92,9 +92,7 @@ class PythonFirmware:
         return bytes(diag_nv_image(diag)) if diag_nv_dirty(diag) else None
 
     def diag_reset_request(self, diag) -> int:
-        from firmware_py.diag import diag_reset_request
-
-        return diag_reset_request(diag)
+        return diag.srv.reset_request
 
     def close(self) -> None:
         pass
