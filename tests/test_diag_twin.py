@@ -20,6 +20,7 @@ import struct
 
 import pytest
 from test_ecu import Plant, _corrupt_crc
+from test_pil import STACK_BYTES_MAX
 
 from firmware_py import dem as dm
 from firmware_py import diag as dg
@@ -426,8 +427,14 @@ def test_python_ignores_an_empty_functional_frame():
 @pytest.mark.parametrize("impl", IMPLEMENTATIONS)
 def test_a_physical_session_is_the_pythons(impl, c_build_dir):
     s = Session(load(impl, c_build_dir))
+    depth = []
+    if impl == "c-m4":  # the stack's deepest before the restart repaints it
+        boot = s.boot
+        s.boot = lambda *a, **k: depth.append(s.twins[1].stack_high_water()) or boot(*a, **k)
     physical_session(s)
     assert s.images  # the host wrote images, equal in both
+    if impl == "c-m4":  # both tasks within test_pil.py's bound of ecu_step's stack
+        assert 0 < depth[0] <= STACK_BYTES_MAX
 
 
 @pytest.mark.parametrize("impl", IMPLEMENTATIONS)

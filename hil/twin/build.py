@@ -694,7 +694,9 @@ class CTwin:
     :meth:`ecu_init` returns a state (a ``ctypes`` ``ecu_state_t``); :meth:`ecu_step` takes
     and returns frames as ``[(can_id, bytes)]`` and fills :attr:`trace`, as
     ``firmware_py.ecu.ecu_step`` does; :meth:`fields` flattens the trace and the state as
-    ``hil.port.vectors`` flattens the Python's, so the two compare as dicts.
+    ``hil.port.vectors`` flattens the Python's, so the two compare as dicts. The diagnostic
+    task (``firmware_c/diag.c``) has the interface of :mod:`hil.twin.backends`:
+    :meth:`diag_init` returns a ctypes ``diag_state_t`` and the image's verdict.
     """
 
     name = "c"
