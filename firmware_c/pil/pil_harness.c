@@ -25,12 +25,18 @@
  * working page pil_cal_work; read pil_xapp_n bytes at pil_xapp_addr (extension pil_xapp_ext) into
  * pil_xapp_buf, write them from it; set/get/copy a calibration page (pil_xapp_args[]); GET_ID of type
  * pil_xapp_args[0] into pil_xapp_addr and pil_xapp_ext; the result in pil_xapp_ret.
+ * pil_diag_*() run the diagnostic task (diag.h) on pil_diag beside ecu_step: pil_diag_init() on the
+ * fault memory's image pil_diag_image[0..pil_diag_image_len) (length 0: none; the verdict in
+ * pil_diag_ret), pil_diag_step() after pil_step() on the same pil_rx[0..pil_n_rx) and pil_state,
+ * its frames in pil_diag_tx[] / pil_diag_n_tx and its status in pil_diag_status,
+ * pil_diag_nv_image() writes the image into pil_diag_image (clears dirty; DEM_OK in pil_diag_ret).
  */
 #include "body_control.h"
 #include "calibration.h"
 #include "current_generator.h"
 #include "ecu.h"
 #include "dem.h"
+#include "diag.h"
 #include "dids.h"
 #include "isotp.h"
 #include "skyhook.h"
@@ -74,6 +80,9 @@ void pil_xapp_set_cal_page(void);
 void pil_xapp_get_cal_page(void);
 void pil_xapp_copy_cal_page(void);
 void pil_xapp_get_id(void);
+void pil_diag_init(void);
+void pil_diag_step(void);
+void pil_diag_nv_image(void);
 
 extern uint32_t _estack;
 extern uint32_t _sidata;
@@ -132,6 +141,14 @@ uint32_t pil_xapp_n;
 uint8_t pil_xapp_buf[PIL_XCP_BUF_MAX];
 uint8_t pil_xapp_args[4];
 int32_t pil_xapp_ret;
+#define PIL_DIAG_IMAGE_MAX (DEM_NV_IMAGE_SIZE + 8u) /* room for an image of a wrong length */
+diag_state_t pil_diag;
+uint8_t pil_diag_image[PIL_DIAG_IMAGE_MAX];
+uint32_t pil_diag_image_len;
+can_frame_t pil_diag_tx[DIAG_TX_MAX_FRAMES];
+uint32_t pil_diag_n_tx;
+int32_t pil_diag_status;
+int32_t pil_diag_ret;
 
 typedef void (*pil_vector_t)(void);
 
@@ -330,6 +347,25 @@ void pil_xapp_copy_cal_page(void)
 void pil_xapp_get_id(void)
 {
     pil_xapp_ret = (int32_t)xcp_app_get_id(&pil_xapp_ctx, pil_xapp_args[0], &pil_xapp_addr, &pil_xapp_ext);
+}
+
+void pil_diag_init(void)
+{
+    const size_t len = (pil_diag_image_len < PIL_DIAG_IMAGE_MAX) ? pil_diag_image_len : PIL_DIAG_IMAGE_MAX;
+    pil_diag_ret = diag_init(&pil_diag, (len == 0u) ? NULL : pil_diag_image, len);
+}
+
+void pil_diag_step(void)
+{
+    size_t n_tx = 0u;
+    const size_t n_rx = pil_n_rx > PIL_RX_MAX ? PIL_RX_MAX : pil_n_rx;
+    pil_diag_status = diag_step(&pil_diag, &pil_state, pil_rx, n_rx, pil_diag_tx, DIAG_TX_MAX_FRAMES, &n_tx);
+    pil_diag_n_tx = (uint32_t)n_tx;
+}
+
+void pil_diag_nv_image(void)
+{
+    pil_diag_ret = diag_nv_image(&pil_diag, pil_diag_image, sizeof(pil_diag_image));
 }
 
 void Reset_Handler(void)

@@ -11,6 +11,12 @@ the change) and ``diag_reset_request(diag) -> UDS_RESET_*``.
 The state has the field names of ``firmware_py.ecu.EcuState`` in every backend (a ctypes
 ``ecu_state_t`` for the C ones), so the node reads its state and counters the same way.
 
+The diagnostic object has the field names of ``firmware_py.diag.DiagState`` in every backend:
+a ctypes ``diag_state_t`` for the C ones (``firmware_c/diag.c``), on ``pil`` the host copy of
+the target's, read back after every call; there ``diag_init`` comes after ``ecu_init`` (which
+resets the whole MCU, RAM included) and ``diag_step`` reuses the frames ``ecu_step`` put in the
+harness's receive buffer.
+
 Every backend hands the calibration's block to ``ecu_init``; nothing rewrites a firmware's
 globals, so any number of firmwares with different calibrations can run in one process.
 
@@ -113,6 +119,21 @@ class _CFirmware:
 
     def ecu_step(self, state, rx_frames) -> list:
         return self.twin.ecu_step(state, rx_frames)
+
+    def diag_init(self, image: bytes | None = None) -> tuple:
+        try:
+            return self.twin.diag_init(image)
+        except (BuildError, RuntimeError) as exc:
+            raise FirmwareError(f"{self.name} firmware: {exc}") from None
+
+    def diag_step(self, diag, state, rx_frames) -> list:
+        return self.twin.diag_step(diag, state, rx_frames)
+
+    def diag_nv_image(self, diag) -> bytes | None:
+        return self.twin.diag_nv_image(diag)
+
+    def diag_reset_request(self, diag) -> int:
+        return self.twin.diag_reset_request(diag)
 
     def close(self) -> None:
         pass
