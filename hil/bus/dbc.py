@@ -4,7 +4,8 @@ Every host reader of the run's frames takes their layout from here, not from byt
 of its own: :func:`database` is the database, loaded once per process through
 :func:`hil.bus.load.load_database` (strict, bit rates checked); :func:`layout` is each
 message's identifier, length, cycle time, the plant tick it carries (its ``<NAME>_Tick``
-signal) and its E2E fields (``<NAME>_CRC``, ``<NAME>_Counter``), by identifier;
+signal), its E2E fields (``<NAME>_CRC``, ``<NAME>_Counter``) and whether it is a diagnostic
+or calibration frame (UDS on ISO-TP, XCP: any length up to its own, no cycle, no E2E), by identifier;
 :func:`frame_tick` reads the tick of a frame. The firmware has the same layout as code
 (``firmware_py/messages.py``, ``firmware_py/e2e.py``, generated from and tested against
 this file); the host tools that run the firmware's own code use its constants.
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from firmware_py.messages import get_bits_le
+from hil.bus.load import PAYLOAD_SIGNALS, message_payload_protocol
 from hil.data import shipped_path
 
 DBC_NAME = "suspension.dbc"
@@ -76,6 +78,18 @@ class MessageLayout:
     #: ``<NAME>_CRC`` and ``<NAME>_Counter``: the E2E Profile 2 protection of the frame.
     crc: Field | None
     counter: Field | None
+    #: How the payload is read (:func:`hil.bus.load.message_payload_protocol`): ``"Signals"``,
+    #: or ``"UDS"`` / ``"XCP"`` for the diagnostic and calibration frames, whose ``length`` is
+    #: their largest (any CAN FD length up to it), with no cycle time, tick or E2E.
+    protocol: str = PAYLOAD_SIGNALS
+
+    @property
+    def is_diagnostic(self) -> bool:
+        return self.protocol != PAYLOAD_SIGNALS
+
+    def length_ok(self, n: int) -> bool:
+        """Whether a frame of ``n`` data bytes has a length this message's frames have."""
+        return 0 < n <= self.length if self.is_diagnostic else n == self.length
 
     @property
     def key(self) -> tuple[int, bool]:
@@ -107,6 +121,7 @@ def layout() -> dict[tuple[int, bool], MessageLayout]:
             tick=_field(m, TICK_SUFFIX),
             crc=_field(m, CRC_SUFFIX),
             counter=_field(m, COUNTER_SUFFIX),
+            protocol=message_payload_protocol(m),
         )
         out[entry.key] = entry
     return out

@@ -78,6 +78,16 @@ SENSING_SET_ALL = "all"
 SENSING_SETS = SENSINGS
 SENSING_SET_DEFAULT = IDEAL
 
+#: The message attribute saying how a message's payload is read: ``Signals`` (the DBC's signals,
+#: a cyclic frame of its own length), ``UDS`` (ISO-TP N_PDUs carrying UDS, ISO 15765-2 and
+#: ISO 14229-1) or ``XCP`` (XCP on CAN packets); the last two are event-driven, of any CAN FD
+#: length up to the message's, and have no signals (:func:`is_diagnostic`).
+PAYLOAD_PROTOCOL_ATTRIBUTE = "PayloadProtocol"
+PAYLOAD_SIGNALS = "Signals"
+PAYLOAD_UDS = "UDS"
+PAYLOAD_XCP = "XCP"
+PAYLOAD_PROTOCOLS = (PAYLOAD_SIGNALS, PAYLOAD_UDS, PAYLOAD_XCP)
+
 DYNAMIC_STUFF_INTERVAL = 4
 BITS_PER_BYTE = 8
 
@@ -223,6 +233,9 @@ class BusLoadReport:
     sensing: str = SENSING_SET_DEFAULT
     #: Messages of the other sensing set, not counted.
     excluded: list[str] = field(default_factory=list)
+    #: Diagnostic and calibration messages (:func:`is_diagnostic`), event-driven: not in the
+    #: total, their cases apart (:func:`format_diag_report`).
+    event_driven: list[str] = field(default_factory=list)
 
     @property
     def assumed_text(self) -> str | None:
@@ -290,6 +303,30 @@ def message_sensing_set(message) -> str:
     return value
 
 
+def message_payload_protocol(message) -> str:
+    """How a cantools message's payload is read: its ``PayloadProtocol`` attribute (module doc),
+    the attribute's default, or ``"Signals"`` when the database does not define it."""
+    value, definition = _message_attribute(message, PAYLOAD_PROTOCOL_ATTRIBUTE)
+    if definition is None:
+        return PAYLOAD_SIGNALS
+    choices = definition.choices or []
+    if isinstance(value, int) and not isinstance(value, bool) and 0 <= value < len(choices):
+        value = choices[value]  # cantools keeps an ENUM value given as its index
+    value = str(value).strip('"')
+    if value not in PAYLOAD_PROTOCOLS:
+        raise BusLoadError(
+            f"message {message.name}: {PAYLOAD_PROTOCOL_ATTRIBUTE} {value!r} is not one of "
+            f"{', '.join(PAYLOAD_PROTOCOLS)}"
+        )
+    return value
+
+
+def is_diagnostic(message) -> bool:
+    """Whether a cantools message carries diagnostic or calibration packets (UDS on ISO-TP, XCP):
+    event-driven, any CAN FD length up to the message's, no signals, no E2E."""
+    return message_payload_protocol(message) != PAYLOAD_SIGNALS
+
+
 def in_sensing_set(message, sensing: str) -> bool:
     """Whether ``message`` is on the bus of a run with sensing set ``sensing``."""
     return message_sensing_set(message) in (SENSING_SET_ALL, sensing)
@@ -328,9 +365,13 @@ def bus_load(
     rows = []
     skipped = []
     excluded = []
+    event_driven = []
     for message in sorted(db.messages, key=lambda m: m.frame_id):
         if not in_sensing_set(message, sensing):
             excluded.append(message.name)
+            continue
+        if is_diagnostic(message):
+            event_driven.append(message.name)
             continue
         if not message.cycle_time:
             skipped.append(message.name)
@@ -361,7 +402,9 @@ def bus_load(
                 load=t / (message.cycle_time * 1e-3),
             )
         )
-    return BusLoadReport(nominal_bitrate, data_bitrate, rows, skipped, assumed, sensing, excluded)
+    return BusLoadReport(
+        nominal_bitrate, data_bitrate, rows, skipped, assumed, sensing, excluded, event_driven
+    )
 
 
 def format_report(report: BusLoadReport) -> str:
@@ -387,9 +430,269 @@ def format_report(report: BusLoadReport) -> str:
     if report.skipped:
         lines.append("")
         lines.append("Not cyclic (no GenMsgCycleTime), not counted: " + ", ".join(report.skipped))
+    if report.event_driven:
+        lines.append("")
+        names = ", ".join(report.event_driven)
+        lines.append(f"Diagnostic and calibration frames (event-driven), not in the total: {names}")
     if report.excluded and report.sensing != SENSING_SET_DEFAULT:
         lines.append("")
         lines.append(
             f"Sensing set {report.sensing}; not on its bus, not counted: " + ", ".join(report.excluded)
         )
+    return "\n".join(lines)
+
+
+# --- Diagnostic and calibration traffic ------------------------------------------------------
+#
+# The frames of UDS (on ISO-TP) and XCP are event-driven: no cycle time, so :func:`bus_load`
+# lists them apart (``event_driven``) and its total is the cyclic traffic's. What they add is a
+# case of its own: a set of frames that repeats every ``period_ms``, or, with no period, that
+# goes back to back (ISO-TP with STmin 0 and block size 0 hands the frames over as fast as the
+# bus takes them). Identifiers put them below every cyclic frame, so they never delay a cyclic
+# frame by more than one frame of theirs (arbitration does not preempt a frame on the wire).
+
+#: The worst-case share of bus time the database may need, cyclic frames and a diagnostic case.
+BUS_LOAD_BUDGET = 0.50
+#: The XCP DTO the cases take: MAX_DTO 64, a CAN FD frame's data, the ODT's PID in its first byte
+#: (identification field "absolute ODT number"), so 63 bytes of measurements per ODT.
+XCP_MAX_DTO = 64
+XCP_DTO_PID_BYTES = 1
+
+
+@dataclass(frozen=True)
+class DiagCase:
+    """A diagnostic or calibration traffic case: frames of DBC messages, and how often they come."""
+
+    name: str
+    #: ``(message name, data bytes)`` of every frame of the case, in the order they are sent.
+    frames: tuple[tuple[str, int], ...]
+    #: The frames repeat every ``period_ms``; None: they go back to back, once (a burst).
+    period_ms: float | None
+
+
+@dataclass(frozen=True)
+class DiagCaseLoad:
+    """What one :class:`DiagCase` adds to the cyclic load of a :class:`BusLoadReport`."""
+
+    case: DiagCase
+    bus_time_s: float  # the case's frames, worst-case stuffing
+    #: The load the case adds: its bus time per period; for a burst, all the bus time the
+    #: cyclic frames leave, for ``burst_s``.
+    load: float
+    total: float  # cyclic plus this case, at most 1 (a full bus)
+    burst_s: float | None  # a burst's duration at the cyclic load (the frames fill the rest)
+
+    @property
+    def within_budget(self) -> bool:
+        return self.total <= BUS_LOAD_BUDGET
+
+
+def isotp_frame_lengths(size: int, tx_dl: int | None = None) -> list[int]:
+    """The CAN data lengths of the frames the firmware's ISO-TP endpoint sends for a message of
+    ``size`` bytes (``firmware_py.isotp``, its default config, ``tx_dl`` if given), a flow
+    control CTS with block size 0 answering its first frame."""
+    from firmware_py import isotp as tp
+
+    cfg = tp.IsotpConfig()
+    if tx_dl is not None:
+        cfg.tx_dl = tx_dl
+    ep = tp.Isotp()
+    if tp.isotp_reset(ep, cfg) != tp.ISOTP_OK or tp.isotp_send(ep, bytes(size), size) != tp.ISOTP_OK:
+        raise BusLoadError(f"the ISO-TP endpoint does not send a message of {size} bytes")
+    out = bytearray(tp.ISOTP_CAN_DL_MAX)
+    cts = bytes([tp.ISOTP_PCI_FC << 4 | tp.ISOTP_FS_CTS, 0, 0, 0, 0, 0, 0, 0])
+    lengths = []
+    while True:
+        _, dl = tp.isotp_tx_frame(ep, out)
+        if dl == 0:
+            if ep.tx_state != tp.ISOTP_TX_WAIT_FC:
+                return lengths
+            tp.isotp_rx_frame(ep, cts)
+            continue
+        lengths.append(dl)
+
+
+def isotp_flow_control_length() -> int:
+    """The CAN data length of a flow control frame (padded to 8, ``firmware_py.isotp``)."""
+    from firmware_py import isotp as tp
+
+    return tp.isotp_padded_length(3)
+
+
+def uds_response_case(
+    size: int, st_min_ms: int, *, response: str, request: str, name: str | None = None
+) -> DiagCase:
+    """A UDS response of ``size`` bytes on message ``response`` with the tester's flow control on
+    ``request``: with ``st_min_ms`` 0 the whole message back to back (a burst), else one
+    consecutive frame every ``st_min_ms`` (the case is then the steady part: one CF per STmin)."""
+    lengths = isotp_frame_lengths(size)
+    if st_min_ms == 0:
+        frames = [(response, lengths[0])]
+        if len(lengths) > 1:
+            frames.append((request, isotp_flow_control_length()))
+        frames += [(response, n) for n in lengths[1:]]
+        label = name or f"UDS response of {size} bytes, STmin 0 (back to back)"
+        return DiagCase(label, tuple(frames), None)
+    label = name or f"UDS response of {size} bytes, STmin {st_min_ms} ms"
+    return DiagCase(label, ((response, max(lengths)),), float(st_min_ms))
+
+
+def xcp_daq_case(odts: int, period_ms: float, *, message: str, dto_bytes: int = XCP_MAX_DTO) -> DiagCase:
+    """An XCP DAQ list of ``odts`` ODTs, each a DTO of ``dto_bytes``, sent every ``period_ms``."""
+    return DiagCase(
+        f"XCP DAQ, {odts} ODT{'s' if odts != 1 else ''} of {dto_bytes} bytes every {period_ms:g} ms",
+        tuple((message, dto_bytes) for _ in range(odts)),
+        float(period_ms),
+    )
+
+
+def _message_by_name(db, name: str):
+    found = next((m for m in db.messages if m.name == name), None)
+    if found is None:
+        raise BusLoadError(f"the database has no message {name}")
+    return found
+
+
+def diag_case_load(db, report: BusLoadReport, case: DiagCase) -> DiagCaseLoad:
+    """What ``case`` adds to ``report`` (the cyclic load of ``db`` at the report's bit rates)."""
+    bus_is_fd = str(_db_attribute(db, "BusType", "CAN FD")) == "CAN FD" or any(m.is_fd for m in db.messages)
+    bus_time = 0.0
+    for name, n in case.frames:
+        message = _message_by_name(db, name)
+        bus_time += frame_time_s(
+            n,
+            fd=message.is_fd,
+            brs=_message_brs(message, bus_is_fd),
+            extended=message.is_extended_frame,
+            nominal_bitrate=report.nominal_bitrate,
+            data_bitrate=report.data_bitrate,
+        )
+    cyclic = report.total_load
+    if case.period_ms is None:
+        free = 1.0 - cyclic
+        burst = bus_time / free if free > 0 else math.inf
+        return DiagCaseLoad(case, bus_time, max(0.0, free), 1.0, burst)
+    load = bus_time / (case.period_ms * 1e-3)
+    return DiagCaseLoad(case, bus_time, load, min(1.0, cyclic + load), None)
+
+
+def longest_diag_frame_s(db, report: BusLoadReport) -> float:
+    """The bus time of the longest diagnostic or calibration frame: the most one delays a frame
+    of higher priority that becomes ready while it is on the wire."""
+    bus_is_fd = str(_db_attribute(db, "BusType", "CAN FD")) == "CAN FD" or any(m.is_fd for m in db.messages)
+    times = [
+        frame_time_s(
+            m.length,
+            fd=m.is_fd,
+            brs=_message_brs(m, bus_is_fd),
+            extended=m.is_extended_frame,
+            nominal_bitrate=report.nominal_bitrate,
+            data_bitrate=report.data_bitrate,
+        )
+        for m in db.messages
+        if is_diagnostic(m)
+    ]
+    return max(times, default=0.0)
+
+
+#: The measurements the default XCP case's DAQ list carries: what an engineer tuning the damper
+#: law watches, its inputs and outputs, as the ECU's identifiers hold them (firmware_py.dids):
+#: the coil currents, the state bits, the velocities the law reads and the desired forces.
+XCP_WATCHED_DIDS = ("DID_CURRENTS", "DID_STATES", "DID_VELOCITIES", "DID_FORCES")
+
+
+def xcp_watched_odts() -> tuple[int, int]:
+    """``(bytes, ODTs)`` of the default DAQ list: the bytes of :data:`XCP_WATCHED_DIDS` in DTOs of
+    :data:`XCP_MAX_DTO` with a one-byte PID."""
+    from firmware_py import dids
+
+    size = sum(dids.did_size(getattr(dids, name)) for name in XCP_WATCHED_DIDS)
+    per_odt = XCP_MAX_DTO - XCP_DTO_PID_BYTES
+    return size, -(-size // per_odt)
+
+
+def _diag_message_name(db, frame_id: int) -> str | None:
+    """The name of the diagnostic message of the 11-bit ``frame_id``, None if the database has none."""
+    found = next((m for m in db.messages if m.frame_id == frame_id and not m.is_extended_frame), None)
+    return found.name if found is not None and is_diagnostic(found) else None
+
+
+def _smallest_period_ms(frame_s: float, room: float) -> int | None:
+    """The shortest whole number of ms at which frames of ``frame_s`` each fit in ``room`` of the bus."""
+    if room <= 0:
+        return None
+    return max(1, math.ceil(frame_s / room * 1e3 - 1e-9))
+
+
+def default_diag_cases(db, report: BusLoadReport) -> list[DiagCase]:
+    """The cases ``hil busload`` prints: a 4095-byte UDS response (the ISO-TP buffer's largest) back
+    to back, and at the smallest STmin in whole ms that keeps the budget; the XCP DAQ list of
+    :func:`xcp_watched_odts` every 1 ms, and at the shortest period in whole ms within the budget.
+    Only the cases whose messages the database has (the firmware's identifiers, as diagnostic
+    messages); none for a database without them."""
+    from firmware_py.isotp import ISOTP_BUF_SIZE
+    from firmware_py.messages import DIAG_REQ_PHYS_FRAME_ID, DIAG_RESP_PHYS_FRAME_ID, XCP_RES_FRAME_ID
+
+    response = _diag_message_name(db, DIAG_RESP_PHYS_FRAME_ID)
+    request = _diag_message_name(db, DIAG_REQ_PHYS_FRAME_ID)
+    xcp = _diag_message_name(db, XCP_RES_FRAME_ID)
+    room = BUS_LOAD_BUDGET - report.total_load
+    cases = []
+    if response is not None and request is not None:
+        cases.append(uds_response_case(ISOTP_BUF_SIZE, 0, response=response, request=request))
+        steady = uds_response_case(ISOTP_BUF_SIZE, 1, response=response, request=request)
+        st_min = _smallest_period_ms(diag_case_load(db, report, steady).bus_time_s, room)
+        if st_min is not None:
+            cases.append(uds_response_case(ISOTP_BUF_SIZE, st_min, response=response, request=request))
+    if xcp is not None:
+        _, odts = xcp_watched_odts()
+        cases.append(xcp_daq_case(odts, 1, message=xcp))
+        daq = diag_case_load(db, report, cases[-1])
+        period = _smallest_period_ms(daq.bus_time_s, room)
+        if period is not None and period != 1:
+            cases.append(xcp_daq_case(odts, period, message=xcp))
+    return cases
+
+
+def format_diag_report(db, report: BusLoadReport, cases: list[DiagCase] | None = None) -> str:
+    """The diagnostic and calibration cases (:func:`default_diag_cases` if none are given), each
+    alone on top of the cyclic load of ``report``, as a Markdown table and the lines that say what
+    it means."""
+    if cases is None:
+        cases = default_diag_cases(db, report)
+    if not cases:
+        return ""
+    loads = [diag_case_load(db, report, case) for case in cases]
+    budget = BUS_LOAD_BUDGET * 100
+    lines = [
+        f"Diagnostic and calibration traffic (event-driven, not in the total): each case alone on top "
+        f"of the cyclic {report.total_load * 100:.2f} %, budget {budget:g} %",
+        "",
+        "| case | frames (bytes) | bus time (us) | every | load added (%) | total (%) | within budget |",
+        "| --- | --- | ---: | --- | ---: | ---: | --- |",
+    ]
+    for c in loads:
+        counts: dict[tuple[str, int], int] = {}
+        for key in c.case.frames:
+            counts[key] = counts.get(key, 0) + 1
+        frames = ", ".join(f"{n} x {name} ({size})" for (name, size), n in counts.items())
+        every = "back to back" if c.case.period_ms is None else f"{c.case.period_ms:g} ms"
+        lines.append(
+            f"| {c.case.name} | {frames} | {c.bus_time_s * 1e6:.1f} | {every} | {c.load * 100:.2f} "
+            f"| {c.total * 100:.2f} | {'yes' if c.within_budget else 'no'} |"
+        )
+    lines.append("")
+    for c in loads:
+        if c.burst_s is not None:
+            lines.append(
+                f"{c.case.name}: the frames fill the {c.load * 100:.2f} % of bus time the cyclic frames "
+                f"leave, for {c.burst_s * 1e3:.1f} ms; the cyclic frames keep their slots "
+                "(lower identifiers)."
+            )
+    longest = max(m.length for m in db.messages if is_diagnostic(m))
+    lines.append(
+        f"A diagnostic or calibration frame delays a cyclic frame by at most its own bus time, "
+        f"{longest_diag_frame_s(db, report) * 1e6:.1f} us for {longest} bytes (arbitration does not "
+        "preempt a frame on the wire)."
+    )
     return "\n".join(lines)

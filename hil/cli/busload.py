@@ -7,7 +7,14 @@ from pathlib import Path
 
 from hil.bus import dbc
 from hil.bus.dbc import DBC_PATH
-from hil.bus.load import SENSING_SET_DEFAULT, SENSING_SETS, BusLoadError, bus_load, format_report
+from hil.bus.load import (
+    SENSING_SET_DEFAULT,
+    SENSING_SETS,
+    BusLoadError,
+    bus_load,
+    format_diag_report,
+    format_report,
+)
 from hil.errors import CliError
 
 
@@ -21,11 +28,16 @@ def _do_busload(args: argparse.Namespace) -> int:
         # extension (a KCD, ARXML or SYM database too)
         db = dbc.database() if Path(args.dbc) == DBC_PATH else cantools.database.load_file(str(args.dbc))
         report = bus_load(db, sensing=args.sensing)
+        # the diagnostic and calibration cases, for a database that has their frames
+        diag = format_diag_report(db, report) if report.event_driven else ""
     except (cantools.database.UnsupportedDatabaseFormatError, BusLoadError, ValueError) as exc:
         # ValueError: an extension cantools does not know, text that is not UTF-8
         raise CliError(f"{args.dbc}: {exc}") from None
     print(f"Database: {args.dbc}")
     print(format_report(report))
+    if diag:
+        print()
+        print(diag)
     return 0
 
 
@@ -37,7 +49,8 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
         description="Compute the worst-case bus load (bit stuffing counted) of every "
         "cyclic message of a DBC at its stated bit rates, and the total, for one sensing set "
         '(the messages whose SensingSet attribute is "all" or that set; a database without '
-        "the attribute: every message).",
+        "the attribute: every message); then, for a database with diagnostic and calibration "
+        "frames (PayloadProtocol UDS or XCP), what a long UDS response and an XCP DAQ list add.",
     )
     parser.add_argument(
         "--dbc",
