@@ -49,3 +49,26 @@ def test_frame_tick_reads_what_the_firmware_packed_and_cantools_decodes():
     assert dbc.frame_tick(messages.PLANT_SENSORS_FRAME_ID, data, extended=True) is None  # not its id
     assert dbc.frame_tick(messages.ECU_STATUS_FRAME_ID, bytes(16)) is None  # no tick signal
     assert dbc.message(0x7AB) is None
+
+
+DIAG_NAMES = ("DIAG_REQ_FUNC", "DIAG_REQ_PHYS", "DIAG_RESP_PHYS", "XCP_CMD", "XCP_RES")
+
+
+@pytest.mark.parametrize("name", DIAG_NAMES)
+def test_the_diagnostic_frames_are_the_firmwares_identifiers_of_any_length_up_to_64(name):
+    """The diagnostic and calibration frames: the firmware's identifiers, up to its 64 bytes, any
+    length below (``length_ok``), no cycle time, no tick, no E2E."""
+    m = dbc.by_name(name)
+    assert m is dbc.message(getattr(messages, f"{name}_FRAME_ID")) and m.is_diagnostic
+    assert m.protocol == ("XCP" if name.startswith("XCP") else "UDS")
+    assert m.length == messages.DIAG_FRAME_LENGTH_MAX
+    assert m.cycle_time_ms is None and m.tick is None and m.crc is None and m.counter is None
+    assert [n for n in range(70) if m.length_ok(n)] == list(range(1, 65))
+    assert dbc.frame_tick(m.frame_id, bytes(8)) is None
+
+
+def test_the_cyclic_frames_have_their_one_length():
+    m = dbc.by_name("ECU_DAMPER_CMD")
+    assert not m.is_diagnostic and m.protocol == "Signals"
+    assert [n for n in range(70) if m.length_ok(n)] == [messages.ECU_DAMPER_CMD_LENGTH]
+    assert {x.name for x in dbc.layout().values() if x.is_diagnostic} == set(DIAG_NAMES)

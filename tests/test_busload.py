@@ -154,12 +154,19 @@ def test_default_sensing_set_is_ideal_and_reads_as_before(capsys):
     assert default == _busload_out(capsys, "--sensing", "ideal")
     # the production frame is not on the ideal bus, and the report does not mention sets
     assert "PLANT_SENSORS" in default and "PLANT_CHASSIS_SENSORS" not in default
-    assert "Sensing set" not in default and default.rstrip().endswith("| **45.55** |")
+    assert "Sensing set" not in default and "| **45.55** |\n\n" in default
+    # the diagnostic frames are named apart, and their cases follow the cyclic table
+    assert (
+        "Diagnostic and calibration frames (event-driven), not in the total: DIAG_REQ_FUNC, "
+        "DIAG_REQ_PHYS, DIAG_RESP_PHYS, XCP_CMD, XCP_RES\n" in default
+    )
+    assert "Diagnostic and calibration traffic (event-driven, not in the total)" in default
 
 
 def test_production_sensing_set(capsys):
     out = _busload_out(capsys, "--sensing", "production")
-    rows = [line.split(" | ")[0].lstrip("| ") for line in out.splitlines() if line.startswith("| ")]
+    table = out.split("\n\n")[1]  # the cyclic table (the diagnostic cases' table follows)
+    rows = [line.split(" | ")[0].lstrip("| ") for line in table.splitlines() if line.startswith("| ")]
     assert rows[2:] == [
         "ECU_DAMPER_CMD",
         "PLANT_CHASSIS_SENSORS",
@@ -176,15 +183,20 @@ def test_production_sensing_set(capsys):
 
 
 @pytest.mark.parametrize("sensing", busload.SENSING_SETS)
-def test_docs_table_is_the_busload_output(sensing):
-    """docs/can.md shows each sensing set's table exactly as ``hil busload --sensing`` prints it."""
+@pytest.mark.parametrize("part", ("cyclic", "diagnostic"))
+def test_docs_table_is_the_busload_output(sensing, part):
+    """docs/can.md shows each sensing set's tables (the cyclic frames, the diagnostic cases) exactly
+    as ``hil busload --sensing`` prints them."""
     import cantools
 
-    report = busload.bus_load(cantools.database.load_file(str(DBC_PATH)), sensing=sensing)
-    table = [line for line in busload.format_report(report).splitlines() if line.startswith("|")]
+    db = cantools.database.load_file(str(DBC_PATH))
+    report = busload.bus_load(db, sensing=sensing)
+    text = busload.format_report(report) if part == "cyclic" else busload.format_diag_report(db, report)
+    table = [line for line in text.splitlines() if line.startswith("|")]
+    assert len(table) > 3
     docs = DOCS_CAN.read_text().splitlines()
     assert any(docs[i : i + len(table)] == table for i in range(len(docs))), (
-        f"docs/can.md: the {sensing} bus-load table is stale; paste `hil busload --sensing {sensing}`"
+        f"docs/can.md: the {sensing} {part} bus-load table is stale; paste `hil busload --sensing {sensing}`"
     )
 
 
@@ -217,3 +229,62 @@ def test_a_sensing_set_the_model_does_not_know_is_an_error(tmp_path, capsys):
     args = parser.parse_args(["busload", "--dbc", str(odd)])
     with pytest.raises(CliError, match="odd.dbc: message STATUS: SensingSet 'race'"):
         args.func(args)
+
+
+# --- diagnostic and calibration traffic --------------------------------------------------------
+
+
+def test_a_4095_byte_response_is_the_firmwares_first_frame_and_65_consecutive_frames():
+    """TX_DL 64: the FF carries 62 bytes (12-bit FF_DL), each CF 63; the last CF holds 1 byte,
+    padded to 8."""
+    lengths = busload.isotp_frame_lengths(4095)
+    assert lengths == [64] * 65 + [8]
+    assert 62 + 63 * 64 + 1 == 4095
+    assert busload.isotp_frame_lengths(7) == [8]  # a single frame, padded
+    assert busload.isotp_frame_lengths(62) == [64]  # the escape single frame
+    assert busload.isotp_frame_lengths(63) == [64, 8]
+    assert busload.isotp_flow_control_length() == 8
+
+
+def _ideal():
+    import cantools
+
+    db = cantools.database.load_file(str(DBC_PATH))
+    return db, busload.bus_load(db)
+
+
+def test_the_diagnostic_cases_against_hand_computed_frame_times():
+    # a 64-byte FD frame: 34 nominal bits (68 us) and 5 + 512 data-phase bits, floor((17 + 517 - 1)
+    # / 4) - 4 = 129 stuff bits, 4 + 21 CRC field bits and 7 fixed stuff bits: 678 bits, 339 us
+    assert busload.frame_bits(64) == (34, 678)
+    db, report = _ideal()
+    cases = {c.name: busload.diag_case_load(db, report, c) for c in busload.default_diag_cases(db, report)}
+    burst = cases["UDS response of 4095 bytes, STmin 0 (back to back)"]
+    # 65 frames of 64 bytes, the last CF and the tester's flow control of 8 (124.5 us each)
+    assert burst.bus_time_s == pytest.approx(65 * 407e-6 + 2 * 124.5e-6)
+    assert burst.total == 1.0 and not burst.within_budget
+    assert burst.burst_s == pytest.approx(burst.bus_time_s / (1 - 0.4555), rel=1e-3)
+    # the smallest STmin in whole ms that keeps 50 %: 407 us / (50 % - 45.55 %) = 9.15 ms -> 10
+    steady = cases["UDS response of 4095 bytes, STmin 10 ms"]
+    assert steady.load == pytest.approx(407e-6 / 10e-3) and steady.within_budget
+    nine = busload.diag_case_load(
+        db, report, busload.uds_response_case(4095, 9, response="DIAG_RESP_PHYS", request="DIAG_REQ_PHYS")
+    )
+    assert not nine.within_budget
+    # the watched measurements: 8 + 5 + 16 + 16 bytes, one ODT of 63 bytes of data
+    assert busload.xcp_watched_odts() == (45, 1)
+    daq = cases["XCP DAQ, 1 ODT of 64 bytes every 1 ms"]
+    assert daq.load == pytest.approx(0.407) and not daq.within_budget
+    assert cases["XCP DAQ, 1 ODT of 64 bytes every 10 ms"].within_budget
+    assert busload.longest_diag_frame_s(db, report) == pytest.approx(407e-6)
+
+
+def test_a_database_without_diagnostic_frames_has_no_cases(tmp_path, capsys):
+    import cantools
+
+    foreign = tmp_path / "foreign.dbc"
+    foreign.write_text(FOREIGN_DBC)
+    db = cantools.database.load_file(str(foreign))
+    report = busload.bus_load(db)
+    assert report.event_driven == [] and busload.default_diag_cases(db, report) == []
+    assert "Diagnostic" not in _busload_out(capsys, "--dbc", str(foreign))

@@ -271,6 +271,9 @@ BAD_SPECS = [
     ("kill:ECU@1500-1700", r"kill takes a single tick @T"),
     ("kill@1500", r"kill needs a node"),
     ("kill:LOGGER@1500", r"unknown node 'LOGGER'"),
+    # the diagnostic frames carry no signals or E2E, and their senders are no node of a run
+    ("drop:DIAG_REQ_PHYS@1-2", r"DIAG_REQ_PHYS is a diagnostic frame \(no signals, no E2E\)"),
+    ("kill:TESTER@1500", r"unknown node 'TESTER' \(nodes: PLANT, ECU\)"),
     ("kill:ECU@1500,restart=0", r"restart must be >= 1"),
     ("", r"empty specification"),
 ]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import cantools
 import pytest
 from hypothesis import given, settings
@@ -10,6 +12,7 @@ from hypothesis import strategies as st
 from firmware_py import e2e
 from firmware_py import messages as msgs
 from hil.bus.dbc import dbc_path
+from hil.twin.build import FIRMWARE_C_DIR
 
 DBC_PATH = dbc_path()
 DB = cantools.database.load_file(str(DBC_PATH), strict=True)
@@ -388,3 +391,30 @@ def test_chassis_fields_of_ecu_sensor_status_are_the_receivers():
     assert counters == {f"chassis_{name}" for name in CHASSIS_RX_COUNTERS}
     for field in counters:
         assert status.get_signal_by_name(msgs.EcuSensorStatus.DBC_SIGNALS[field]).length == 8
+
+
+_FRAME_DEFINE_RE = re.compile(
+    r"^#define ((?![A-Z0-9_]*_POS_)[A-Z0-9_]+_(?:FRAME_ID|LENGTH|LENGTH_MAX|CYCLE_TIME_MS)) "
+    r"(0x[0-9A-Fa-f]+|\d+)u\b",
+    re.M,
+)
+DIAG_FRAMES = ("DIAG_REQ_FUNC", "DIAG_REQ_PHYS", "DIAG_RESP_PHYS", "XCP_CMD", "XCP_RES")
+
+
+def test_the_c_headers_frame_constants_are_the_pythons():
+    """firmware_c/messages.h's identifiers, lengths and cycle times are firmware_py.messages's (a
+    wrong identifier in either fails here or against the DBC)."""
+    text = (FIRMWARE_C_DIR / "messages.h").read_text()
+    header = {name: int(value, 0) for name, value in _FRAME_DEFINE_RE.findall(text)}
+    python = {name: getattr(msgs, name, None) for name in header}
+    assert header == python
+    assert {f"{name}_FRAME_ID" for name in [*CODECS, *DIAG_FRAMES]} <= set(header)
+    assert "DIAG_FRAME_LENGTH_MAX" in header
+
+
+@pytest.mark.parametrize("name", DIAG_FRAMES)
+def test_diagnostic_identifiers_match_dbc(name):
+    message = DB.get_message_by_name(name)
+    assert message.frame_id == getattr(msgs, f"{name}_FRAME_ID")
+    assert message.length == msgs.DIAG_FRAME_LENGTH_MAX and message.cycle_time is None
+    assert DB.get_message_by_frame_id(getattr(msgs, f"{name}_FRAME_ID")).name == name

@@ -132,8 +132,8 @@ def test_the_wheel_imported_from_its_zip_reads_real_files(wheel, tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     n_sources = len(build.firmware_sources(build.FIRMWARE_C_DIR))
-    # the nine messages of dbc/suspension.dbc (both sensing sets and the chassis bus)
-    assert proc.stdout.split() == ["9", "True", str(n_sources)]
+    # the 14 messages of dbc/suspension.dbc (both sensing sets, the chassis bus, diagnostics and XCP)
+    assert proc.stdout.split() == ["14", "True", str(n_sources)]
 
 
 def test_a_checkout_reads_its_own_directories():

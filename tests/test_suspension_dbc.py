@@ -11,13 +11,21 @@ from pathlib import Path
 import cantools
 import pytest
 
-from firmware_py import e2e
+from firmware_py import e2e, messages
 from hil.bus.dbc import DBC_PATH
-from hil.bus.load import SENSING_SETS, bus_load, message_sensing_set
+from hil.bus.load import (
+    BUS_LOAD_BUDGET,
+    SENSING_SETS,
+    bus_load,
+    is_diagnostic,
+    message_payload_protocol,
+    message_sensing_set,
+)
 from plant.sensors import AccelParams, HeightParams
 
 TEST_DBC_PATH = Path(__file__).resolve().parent.parent / "dbc" / "suspension.dbc"
 MAX_BUS_LOAD = 0.50
+assert BUS_LOAD_BUDGET == MAX_BUS_LOAD  # the budget docs/can.md states
 
 # name: (frame id, data bytes, cycle ms, sender, receivers)
 EXPECTED = {
@@ -31,6 +39,15 @@ EXPECTED = {
     "VEHICLE_DYNAMICS": (0x180, 12, 10, "PLANT", {"ECU"}),
     "STEERING_WHEEL": (0x181, 8, 10, "PLANT", {"ECU"}),
     "BRAKE_PEDAL": (0x182, 8, 20, "PLANT", {"ECU"}),
+}
+# the diagnostic and calibration frames: name -> (frame id, sender, PayloadProtocol, DiagRequest,
+# DiagResponse); event-driven, up to 64 bytes, no signals, no E2E (identifiers: firmware_py.messages)
+DIAG = {
+    "DIAG_REQ_FUNC": (messages.DIAG_REQ_FUNC_FRAME_ID, "TESTER", "UDS", "Yes", "No"),
+    "DIAG_REQ_PHYS": (messages.DIAG_REQ_PHYS_FRAME_ID, "TESTER", "UDS", "Yes", "No"),
+    "DIAG_RESP_PHYS": (messages.DIAG_RESP_PHYS_FRAME_ID, "ECU", "UDS", "No", "Yes"),
+    "XCP_CMD": (messages.XCP_CMD_FRAME_ID, "XCP_MASTER", "XCP", "No", "No"),
+    "XCP_RES": (messages.XCP_RES_FRAME_ID, "ECU", "XCP", "No", "No"),
 }
 DATA_ID_LISTS = {
     "PLANT_SENSORS": e2e.E2E_DATA_ID_LIST_PLANT_SENSORS,
@@ -55,6 +72,7 @@ SENSING = {
     "VEHICLE_DYNAMICS": "all",
     "STEERING_WHEEL": "all",
     "BRAKE_PEDAL": "all",
+    **{name: "all" for name in DIAG},
 }
 # worst-case bus load (%) of each sensing set, as docs/can.md states it
 BUS_LOAD_PERCENT = {"ideal": 45.55, "production": 38.75}
@@ -76,12 +94,40 @@ def test_bus_is_can_fd_500k_2m(db):
     assert attrs["BusType"].value == "CAN FD"
     assert attrs["Baudrate"].value == 500_000
     assert attrs["BaudrateCANFD"].value == 2_000_000
-    assert [n.name for n in db.nodes] == ["PLANT", "ECU"]
+    assert [n.name for n in db.nodes] == ["PLANT", "ECU", "TESTER", "XCP_MASTER"]
     assert all(n.comment for n in db.nodes)
 
 
 def test_message_set(db):
-    assert {m.name for m in db.messages} == set(EXPECTED)
+    assert {m.name for m in db.messages} == set(EXPECTED) | set(DIAG)
+    assert {m.name for m in db.messages if is_diagnostic(m)} == set(DIAG)
+
+
+def _enum(m, name):
+    value = m.dbc.attributes[name].value if name in m.dbc.attributes else None
+    definition = m.dbc.attribute_definitions[name]
+    return definition.default_value if value is None else definition.choices[value]
+
+
+@pytest.mark.parametrize("name", sorted(DIAG))
+def test_diagnostic_message_layout(db, name):
+    """Declared as production DBCs declare diagnostic frames: the tester's (or the XCP master's)
+    and the ECU's, 64-byte CAN FD with BRS, event-driven (NoMsgSendType, no cycle time), marked
+    with Vector's DiagRequest / DiagResponse, no signals (the payload is ISO-TP or XCP), no E2E."""
+    frame_id, sender, protocol, request, response = DIAG[name]
+    m = db.get_message_by_name(name)
+    assert m.frame_id == frame_id and not m.is_extended_frame
+    assert m.length == messages.DIAG_FRAME_LENGTH_MAX == 64
+    assert (
+        m.is_fd and m.dbc.attributes["VFrameFormat"].value == 14 and m.dbc.attributes["CANFD_BRS"].value == 1
+    )
+    assert m.cycle_time is None and m.send_type == "NoMsgSendType"
+    assert m.dbc.attributes["GenMsgCycleTime"].value == 0
+    assert m.senders == [sender] and m.signals == []
+    assert message_payload_protocol(m) == protocol
+    assert (_enum(m, "DiagRequest"), _enum(m, "DiagResponse")) == (request, response)
+    assert "E2EProfile" not in m.dbc.attributes and "E2EDataIDList" not in m.dbc.attributes
+    assert m.comment and "no E2E" in m.comment and "no cycle time" in m.comment
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
@@ -105,8 +151,10 @@ def test_message_layout(db, name):
 
 def test_control_traffic_has_highest_priority(db):
     fast = [m.frame_id for m in db.messages if m.cycle_time == 1]
-    slow = [m.frame_id for m in db.messages if m.cycle_time > 1]
+    slow = [m.frame_id for m in db.messages if m.cycle_time and m.cycle_time > 1]
     assert max(fast) < min(slow)
+    # diagnostics and calibration below every cyclic frame
+    assert max(fast + slow) < min(m.frame_id for m in db.messages if is_diagnostic(m))
     # the sensor frame starts each cycle and wins arbitration against everything else
     assert db.get_message_by_name("PLANT_SENSORS").frame_id == min(fast + slow)
 
@@ -193,9 +241,10 @@ def test_current_scaling_meets_range(db):
 def test_bus_load_within_budget(db, sensing):
     report = bus_load(db, sensing=sensing)
     assert report.nominal_bitrate == 500_000 and report.data_bitrate == 2_000_000
-    expected = {name for name, s in SENSING.items() if s in ("all", sensing)}
+    expected = {name for name, s in SENSING.items() if s in ("all", sensing)} - set(DIAG)
     assert {m.name for m in report.messages} == expected and not report.skipped
     assert set(report.excluded) == set(EXPECTED) - expected
+    assert set(report.event_driven) == set(DIAG)
     assert round(report.total_load * 100, 2) == BUS_LOAD_PERCENT[sensing]
     assert report.total_load <= MAX_BUS_LOAD
 
@@ -228,7 +277,9 @@ def test_cantools_dump_round_trips(db, tmp_path):
             (s.name, s.start, s.length, s.is_signed, s.scale, s.offset) for s in m.signals
         ]
         assert message_sensing_set(other) == message_sensing_set(m)
-        assert other.dbc.attributes["E2EDataIDList"].value == m.dbc.attributes["E2EDataIDList"].value
+        assert message_payload_protocol(other) == message_payload_protocol(m)
+        if m.name in DATA_ID_LISTS:
+            assert other.dbc.attributes["E2EDataIDList"].value == m.dbc.attributes["E2EDataIDList"].value
     for sensing in SENSING_SETS:
         assert bus_load(again, sensing=sensing).total_load == bus_load(db, sensing=sensing).total_load
 

@@ -109,11 +109,18 @@ class MessageInfo:
 
 @dataclass(frozen=True)
 class Database:
-    """The messages by name and by identifier, and the nodes."""
+    """The messages by name and by identifier, and the nodes.
+
+    Faults act on the cyclic frames of the run's nodes: the diagnostic and calibration messages
+    (:attr:`hil.bus.dbc.MessageLayout.is_diagnostic`, no signals, no E2E) are only named in
+    ``diagnostic``, and ``nodes`` are the senders of the cyclic messages (the tester and the XCP
+    master are no process of a run).
+    """
 
     by_name: dict[str, MessageInfo]
     by_id: dict[int, MessageInfo]
     nodes: tuple[str, ...]
+    diagnostic: tuple[str, ...] = ()
 
 
 @lru_cache(maxsize=1)
@@ -121,7 +128,11 @@ def database() -> Database:
     """The bus database (:func:`hil.bus.dbc.database`, loaded once), by name and by identifier."""
     db = dbc.database()
     by_name = {}
+    diagnostic = []
     for message in db.messages:
+        if dbc.message(message.frame_id, message.is_extended_frame).is_diagnostic:
+            diagnostic.append(message.name)
+            continue
         fields = {
             s.name: SignalField(s.name, s.start, s.length, s.is_signed)
             for s in message.signals
@@ -137,4 +148,6 @@ def database() -> Database:
             counter_signal=f"{message.name}_Counter",
         )
     by_id = {info.frame_id: info for info in by_name.values()}
-    return Database(by_name=by_name, by_id=by_id, nodes=tuple(node.name for node in db.nodes))
+    senders = {sender for info in by_name.values() for sender in info.senders}
+    nodes = tuple(node.name for node in db.nodes if node.name in senders)
+    return Database(by_name=by_name, by_id=by_id, nodes=nodes, diagnostic=tuple(diagnostic))

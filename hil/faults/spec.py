@@ -335,6 +335,11 @@ def _check_target(kind: str, message: Any, signal: Any, where: str) -> tuple[str
     if message is None:
         raise FaultSpecError(f"{where}: {kind} needs a message: {kind}:MESSAGE@START-END")
     info = db.by_name.get(message)
+    if info is None and message in db.diagnostic:
+        raise FaultSpecError(
+            f"{where}: {message} is a diagnostic frame (no signals, no E2E); faults act on the cyclic "
+            f"messages: {', '.join(db.by_name)}"
+        )
     if info is None:
         raise FaultSpecError(f"{where}: unknown message {message!r} (messages: {', '.join(db.by_name)})")
     if kind not in SIGNAL_KINDS:
