@@ -109,8 +109,11 @@ def decode_frame(db, message, frame: LogFrame):
 
 
 def iter_decoded(db, frames: Iterable[LogFrame]) -> Iterator[tuple[LogFrame, object, dict]]:
-    """``(frame, message, signals)`` for every frame that decodes with the database."""
-    index = message_index(db)
+    """``(frame, message, signals)`` for every frame that decodes with the database (the frames
+    of its diagnostic messages carry no signals: :mod:`hil.logs.diag` reads them)."""
+    from hil.bus.load import is_diagnostic
+
+    index = {key: m for key, m in message_index(db).items() if not is_diagnostic(m)}
     for frame in frames:
         if frame.is_error or frame.is_remote:
             continue

@@ -8,6 +8,7 @@ from decimal import Decimal
 from itertools import islice
 
 from hil.logs.decode import iter_decoded
+from hil.logs.diag import PROTOCOL_UDS, DiagStats
 from hil.logs.frame import NS_PER_S, LogFrame
 from hil.logs.inspect import InspectReport, raw_value, value_names
 
@@ -96,7 +97,109 @@ def format_report(report: InspectReport) -> str:
             f"(starting {report.worst_window_start_s:.6f} s after the first frame)"
         )
     lines.append(f"Error frames: {report.error_frames} (error classes 0x{report.error_classes:08X})")
+    if report.diagnostics:
+        lines += ["", *format_diagnostics(report.diagnostics)]
     return "\n".join(lines)
+
+
+def _named(counts: dict, empty: str = "none") -> str:
+    return ", ".join(f"{name} {n}" for name, n in sorted(counts.items())) or empty
+
+
+def diag_packets(d: DiagStats) -> list[tuple[str, int]]:
+    """``(name, count)`` of every kind of UDS message or XCP packet an identifier carried."""
+    if d.protocol == PROTOCOL_UDS:
+        return sorted(d.uds.items())
+    rows = [(f"command {name}", n) for name, n in sorted(d.commands.items())]
+    rows += [(f"RES to {name}", n) for name, n in sorted(d.responses.items())]
+    rows += [(f"ERR {name}", n) for name, n in sorted(d.xcp_errors.items())]
+    rows += [(f"EV {name}", n) for name, n in sorted(d.events.items())]
+    if d.service_requests:
+        rows.append(("SERV", d.service_requests))
+    rows += [(f"DAQ DTO, ODT PID 0x{pid:02X}", n) for pid, n in sorted(d.dto.items())]
+    return rows
+
+
+def format_diagnostics(diagnostics: list[DiagStats]) -> list[str]:
+    """The diagnostic and calibration traffic (:mod:`hil.logs.diag`): a summary per identifier,
+    every kind of message or packet with its count, and what went wrong, by name."""
+    lines = [
+        "Diagnostics and calibration (UDS on ISO-TP, XCP):",
+        "",
+        "| message | ID | protocol | frames | SF | FF | CF | FC | messages | requests | positive "
+        "| negative | ISO-TP errors | XCP errors | bad frames |",
+        "| --- | --- | --- |" + " ---: |" * 12,
+    ]
+    for d in diagnostics:
+        uds = d.protocol == PROTOCOL_UDS
+        isotp = [d.single_frames, d.first_frames, d.consecutive_frames, sum(d.flow_controls.values())]
+        cells = [
+            d.name,
+            d.id_text,
+            d.protocol,
+            str(d.frames),
+            *(str(n) if uds else "-" for n in isotp),
+            str(d.messages),
+            str(d.requests) if uds else "-",
+            str(d.positive) if uds else "-",
+            str(d.negatives) if uds else "-",
+            str(sum(d.isotp_errors.values())) if uds else "-",
+            "-" if uds else str(sum(d.xcp_errors.values())),
+            str(sum(d.bad_frames.values())),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "| message | ID | UDS message or XCP packet | count |", "| --- | --- | --- | ---: |"]
+    for d in diagnostics:
+        for name, n in diag_packets(d):
+            lines.append(f"| {d.name} | {d.id_text} | {name} | {n} |")
+    lines.append("")
+    for d in diagnostics:
+        parts = []
+        if d.protocol == PROTOCOL_UDS:
+            parts.append(f"negative responses: {_named(d.negative)}")
+            parts.append(f"ISO-TP errors: {_named(d.isotp_errors)}")
+            if d.flow_controls:
+                parts.append(f"flow controls: {_named(d.flow_controls)}")
+        else:
+            parts.append(f"XCP errors: {_named(d.xcp_errors)}")
+        parts.append(f"bad frames: {_named(d.bad_frames)}")
+        lines.append(f"{d.name} ({d.id_text}): " + "; ".join(parts))
+    return lines
+
+
+def _diag_dict(d: DiagStats) -> dict:
+    out = {
+        "name": d.name,
+        "frame_id": d.frame_id,
+        "is_extended": d.is_extended,
+        "protocol": d.protocol,
+        "frames": d.frames,
+        "messages": d.messages,
+        "bad_frames": dict(sorted(d.bad_frames.items())),
+    }
+    if d.protocol == PROTOCOL_UDS:
+        out.update(
+            single_frames=d.single_frames,
+            first_frames=d.first_frames,
+            consecutive_frames=d.consecutive_frames,
+            flow_controls=dict(sorted(d.flow_controls.items())),
+            isotp_errors=dict(sorted(d.isotp_errors.items())),
+            requests=d.requests,
+            positive=d.positive,
+            negative=dict(sorted(d.negative.items())),
+            unknown=d.unknown,
+            uds=dict(sorted(d.uds.items())),
+        )
+    else:
+        out.update(
+            commands=dict(sorted(d.commands.items())),
+            responses=dict(sorted(d.responses.items())),
+            xcp_errors=dict(sorted(d.xcp_errors.items())),
+            events=dict(sorted(d.events.items())),
+            service_requests=d.service_requests,
+            dto={f"0x{pid:02X}": n for pid, n in sorted(d.dto.items())},
+        )
+    return out
 
 
 def _pct(x):
@@ -131,6 +234,7 @@ def report_to_dict(report: InspectReport) -> dict:
                 "wrong_length": m.wrong_length if m.known else None,
                 "undecoded": m.undecoded if m.known else None,
                 "bus_time_s": m.bus_time_s,
+                "diagnostic": m.diagnostic,
                 "e2e": None
                 if m.e2e is None
                 else {
@@ -163,6 +267,7 @@ def report_to_dict(report: InspectReport) -> dict:
         "error_frames": report.error_frames,
         "error_classes": report.error_classes,
         "messages": messages,
+        "diagnostics": [_diag_dict(d) for d in report.diagnostics],
     }
 
 
@@ -207,7 +312,9 @@ def csv_columns(db, report: InspectReport) -> list[tuple[str, str, str]]:
 
 def decoded_frames(report: InspectReport) -> int:
     """Frames of the report that decoded: the rows :func:`write_csv` writes for it."""
-    return sum(m.count - m.wrong_length - m.undecoded for m in report.messages if m.known)
+    return sum(
+        m.count - m.wrong_length - m.undecoded for m in report.messages if m.known and not m.diagnostic
+    )
 
 
 def write_csv(path, db, frames: Iterable[LogFrame], report: InspectReport) -> int:

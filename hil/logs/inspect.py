@@ -18,6 +18,11 @@ as the ECU does, once per cycle: before each frame it is called with
 ``new_data_available`` false once for every cycle of the DBC cycle time that passed
 without the message (a frame missing on the bus then shows as lost, OKSOMELOST, not as
 a wrong sequence). Bus load uses the worst-case frame times of :mod:`hil.bus.load`.
+
+The frames of the database's diagnostic and calibration messages (``PayloadProtocol`` UDS or
+XCP: any length up to the message's, no signals, no E2E) go to :class:`hil.logs.diag.DiagDecoder`,
+which puts ISO-TP messages back together and names the UDS messages and XCP packets
+(``InspectReport.diagnostics``).
 """
 
 from __future__ import annotations
@@ -43,9 +48,10 @@ from firmware_py.e2e import (
     e2e_p02_check,
     e2e_p02_check_init,
 )
-from hil.bus.load import bus_load, frame_time_s
+from hil.bus.load import bus_load, frame_time_s, is_diagnostic, message_payload_protocol
 from hil.logs.candump import parse_candump_line, read_candump_log
 from hil.logs.decode import ChannelFrames, decode_frame, e2e_config, message_index
+from hil.logs.diag import DiagDecoder, DiagStats, xcp_command_channels
 from hil.logs.frame import NS_PER_S, LogFormatError, LogFrame
 
 NS_PER_MS = 1_000_000
@@ -184,6 +190,10 @@ class MessageStats:
     interval_ms_sumsq_scaled: int = field(default=0, repr=False)
     e2e: E2eStats | None = None
     signals: dict[str, SignalStats] = field(default_factory=dict)
+    #: A diagnostic or calibration message (UDS on ISO-TP, XCP): frames of any length up to
+    #: ``dbc_length`` (``wrong_length`` counts the others), no signals; read by
+    #: :class:`hil.logs.diag.DiagDecoder` (the report's ``diagnostics``).
+    diagnostic: bool = False
 
     @property
     def id_text(self) -> str:
@@ -271,6 +281,8 @@ class InspectReport:
     #: The bit rates the database does not state, taken as the defaults (attribute names).
     bitrates_assumed: tuple[str, ...] = ()
     bitrates_assumed_text: str | None = None
+    #: The diagnostic and calibration traffic, per identifier (:mod:`hil.logs.diag`).
+    diagnostics: list[DiagStats] = field(default_factory=list)
 
     @property
     def duration_s(self) -> float:
@@ -342,6 +354,9 @@ def inspect_frames(
     dbc_load = bus_load(db)
     nominal, data_rate = dbc_load.nominal_bitrate, dbc_load.data_bitrate
     index = message_index(db)
+    diag_protocols = {key: message_payload_protocol(m) for key, m in index.items() if is_diagnostic(m)}
+    xcp_commands = xcp_command_channels(db)
+    diag = DiagDecoder()
     stats: dict[tuple[int, bool, bool], MessageStats] = {}
     receivers: dict[tuple[int, bool, bool], _E2eReceiver] = {}
     last_ns: dict[tuple[int, bool, bool], int] = {}
@@ -367,8 +382,18 @@ def inspect_frames(
         key = (frame.arbitration_id, frame.is_extended, frame.is_remote)
         ms = stats.get(key)
         if ms is None:
-            message = None if frame.is_remote else index.get(key[:2])
-            if message is not None:
+            message = None if frame.is_remote and key[:2] not in diag_protocols else index.get(key[:2])
+            if message is not None and key[:2] in diag_protocols:
+                ms = MessageStats(
+                    message.name,
+                    frame.arbitration_id,
+                    frame.is_extended,
+                    is_remote=frame.is_remote,
+                    known=True,
+                    dbc_length=message.length,
+                    diagnostic=True,
+                )
+            elif message is not None:
                 ms = MessageStats(
                     message.name,
                     frame.arbitration_id,
@@ -394,6 +419,11 @@ def inspect_frames(
             ms.add_interval(frame.timestamp_ns - last_ns[key])
         last_ns[key] = frame.timestamp_ns
         if not ms.known:
+            continue
+        if ms.diagnostic:
+            if not 0 < len(frame.data) <= ms.dbc_length:
+                ms.wrong_length += 1
+            diag.frame(frame, ms.name, diag_protocols[key[:2]], key[:2] in xcp_commands)
             continue
         if len(frame.data) != ms.dbc_length:
             ms.wrong_length += 1
@@ -435,6 +465,7 @@ def inspect_frames(
         messages=ordered,
         bitrates_assumed=tuple(dbc_load.assumed),
         bitrates_assumed_text=dbc_load.assumed_text,
+        diagnostics=diag.finish(),
     )
 
 
