@@ -266,13 +266,13 @@ def test_candump_fd_mixed_log(db):
         "PLANT_STATUS": 2,
         "0x123 remote": 1,
         "0x3FF": 1,
-        "0x7DF": 2,
+        "0x6F1": 2,
         "0x18DAF110": 1,
     }
     assert report.error_frames == 1
     assert report.error_classes == 0x4  # CAN_ERR_CRTL
-    assert not m["0x7DF"].known and m["0x7DF"].e2e is None
-    assert m["0x7DF"].period_ms["mean"] == pytest.approx(3.0)
+    assert not m["0x6F1"].known and m["0x6F1"].e2e is None
+    assert m["0x6F1"].period_ms["mean"] == pytest.approx(3.0)
     for name in ("PLANT_SENSORS", "ECU_DAMPER_CMD", "ECU_STATUS", "PLANT_STATUS"):
         e2e = m[name].e2e
         assert (e2e.crc_errors, e2e.repeated, e2e.wrong_sequence, e2e.lost_frames) == (0, 0, 0, 0)
@@ -825,7 +825,7 @@ def test_csv_reads_only_the_frames_the_report_counted(db, periodic_log, tmp_path
     path.write_bytes(periodic_log.read_bytes())
     report = insp.inspect_frames(candump.iter_candump_log(path), db, log=path, dbc=DBC_PATH)
     with open(path, "a") as f:
-        f.write("(1700000001.000000) vcan0 7DF#00\n(1700000001.001000) vcan0 100##1" + "00" * 32 + "\n")
+        f.write("(1700000001.000000) vcan0 6F1#00\n(1700000001.001000) vcan0 100##1" + "00" * 32 + "\n")
     assert export.write_csv(tmp_path / "g.csv", db, candump.iter_candump_log(path), report) == 224
 
 

@@ -602,7 +602,7 @@ def test_convert_command_prints_notes_of_what_the_format_drops(run_log, directio
 def test_asc_line_cut_off_is_an_error_not_a_shorter_frame(directions_log, tmp_path, capsys):
     asc = _convert(directions_log, Case("asc", 1000, False), tmp_path)
     lines = asc.read_text().splitlines()
-    i = next(n for n, line in enumerate(lines) if " 7DF " in line)
+    i = next(n for n, line in enumerate(lines) if " 6F1 " in line)
     lines[i] = lines[i][: lines[i].index(" d 8 ") + len(" d 8 02 01")]  # 2 of its 8 bytes
     cut = tmp_path / "cut.asc"
     cut.write_text("\n".join(lines) + "\n")

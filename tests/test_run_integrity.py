@@ -573,5 +573,5 @@ def test_foreign_identifiers_and_error_frames_in_a_readable_log():
     frames = read_candump_log(log)
     report = inspect_frames(frames, db)
     reasons = validity.log_reasons(report, frames, sent={})
-    assert reasons[0].startswith("5 foreign frames in the log") and "0x7DF" in reasons[0]
+    assert reasons[0].startswith("5 foreign frames in the log") and "0x6F1" in reasons[0]
     assert "1 error frames in the log" in reasons

@@ -20,7 +20,10 @@ below turns one kind of evidence into a sentence; a run with no sentence is vali
   foreign frame (an identifier not in the database, a frame of the wrong length, an E2E
   CRC error, a frame more or less than sent: a second sender of our identifiers shows as
   these), and so are repeated, out-of-sequence or lost E2E counters of a message no
-  inserted fault acted on.
+  inserted fault acted on. A frame of a diagnostic or calibration message (UDS on ISO-TP,
+  XCP: a tester's request, the ECU's answer) is accounted for when its protocol reads it
+  (:func:`hil.logs.diag.frame_problem`, the frame alone: a well-formed ISO-TP or XCP frame of
+  at most the message's length); one it does not read is a reason of its own, by name.
 * **Errors with no fault inserted**: the ECU's receive error counters (CRC, counter,
   timeout, lost, stale, range, length, and the chassis bus receiver's), as its
   ``ecu_stats.json`` gives them and as its status frames in the log carry them
@@ -53,9 +56,11 @@ from firmware_py.messages import (
     EcuStatus,
 )
 from hil.analysis.fault_table import read_jsonl
+from hil.bus import dbc
 from hil.faults.database import database
 from hil.faults.inserter import unwrap_tick
 from hil.faults.journal import JournalError, LineAccount, read_journals
+from hil.logs.diag import frame_problem, xcp_command_channels
 from hil.logs.inspect import LogInspection
 from hil.record import HilRunRecord
 from plant.sensing import IDEAL, SENSOR_FRAME_IDS, sensor_frame
@@ -189,6 +194,12 @@ def _name(frame_id: int) -> str:
     return info.name if info is not None else _id_text(frame_id)
 
 
+def is_xcp_command(layout) -> bool:
+    """Whether a diagnostic message of the database carries the XCP master's commands
+    (:func:`hil.logs.diag.xcp_command_channels`)."""
+    return (layout.frame_id, layout.is_extended) in xcp_command_channels(dbc.database())
+
+
 def log_reasons(report, frames, *, sent: dict[int, int], account: LineAccount | None = None) -> list[str]:
     """Every frame of the log accounted for (an :class:`InspectReport` and the log's frames).
 
@@ -204,6 +215,12 @@ def log_reasons(report, frames, *, sent: dict[int, int], account: LineAccount | 
     or less than reported shows in the counts.
     """
     db = database().by_id
+    diagnostic = {
+        m.frame_id: (m, is_xcp_command(m))
+        for m in dbc.layout().values()
+        if m.is_diagnostic and not m.is_extended
+    }
+    malformed: Counter = Counter()
     added = {i: Counter(c) for i, c in account.added.items()} if account is not None else {}
     removed = account.removed if account is not None else Counter()
     own: Counter = Counter()
@@ -223,7 +240,18 @@ def log_reasons(report, frames, *, sent: dict[int, int], account: LineAccount | 
             made[f.data] -= 1  # a frame a fault inserter reports having sent
             continue
         info = db.get(key)
-        if info is None:
+        if info is None and key in diagnostic:
+            # a diagnostic or calibration frame (a tester's, the ECU's answer): accounted for when
+            # it is one its protocol reads (hil.logs.diag), whoever sent it
+            layout, command = diagnostic[key]
+            problem = "remote frame" if f.is_remote else None
+            if problem is None and len(f.data) > layout.length:
+                problem = f"{len(f.data)} bytes"
+            if problem is None:
+                problem = frame_problem(layout.protocol, f.data, command_channel=command)
+            if problem is not None:
+                malformed[f"{layout.name} ({problem})"] += 1
+        elif info is None:
             foreign[_id_text(f.arbitration_id, f.is_extended)] += 1
         elif f.is_remote or len(f.data) != info.length:
             wrong_length[info.name] += 1
@@ -245,6 +273,11 @@ def log_reasons(report, frames, *, sent: dict[int, int], account: LineAccount | 
         )
     if wrong_length:
         reasons.append(f"frames of the wrong length in the log: {_nonzero(dict(wrong_length))}")
+    if malformed:
+        reasons.append(
+            f"{sum(malformed.values())} diagnostic frames in the log that their protocol does not read: "
+            + _nonzero(dict(sorted(malformed.items())))
+        )
     if error_frames:
         reasons.append(f"{error_frames} error frames in the log")
     for frame_id in sorted(set(sent) | set(own)):
