@@ -7,76 +7,17 @@ from __future__ import annotations
 
 import struct
 import threading
-import time
 import uuid
 
 import can
 import isotp
 import udsoncan
+from uds_server import CURRENTS_MA, REQ, RESP, server
 from udsoncan.client import Client
 from udsoncan.connections import PythonIsoTpConnection
 
 from firmware_py import dem as dm
-from firmware_py import dids as d
-from firmware_py import isotp as tp
 from firmware_py import uds as u
-from firmware_py.calibration import ECU_CAL
-from firmware_py.ecu import ecu_init
-
-REQ, RESP = 0x7E0, 0x7E8
-
-
-def server(channel: str, stop: threading.Event) -> None:
-    bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
-    ep = tp.Isotp()
-    tp.isotp_reset(ep, tp.IsotpConfig())
-    srv = u.UdsServer()
-    u.uds_init(srv, 0xC0FFEE)
-    ecu = ecu_init(ECU_CAL)
-    ecu.current_ma = [111, 222, 333, 444]
-    dem = dm.DemState()
-    dm.dem_init(dem, None)
-    snap = dm.DemSnapshot()
-    snap.tick = 77
-    for _ in range(dm.DEM_EVENTS[0].confirm_cycles):
-        dm.dem_set_event_status(dem, 0, dm.DEM_EVENT_STATUS_FAILED, snap)
-        dm.dem_cycle_start(dem)
-    app = d.EcuDids(d.DidsState(), ecu)
-    resp = [0] * u.UDS_RESPONSE_MAX
-    out = bytearray(64)
-    nxt = time.monotonic()
-    while not stop.is_set():
-        tp.isotp_tick(ep)
-        u.uds_tick(srv, dem)
-        if dm.dem_nv_dirty(dem):
-            dm.dem_nv_write(dem)
-        n = u.uds_poll(srv, dem, resp, len(resp))
-        if n:
-            tp.isotp_send(ep, bytes(resp[:n]), n)
-        while (m := bus.recv(0)) is not None:
-            if m.arbitration_id == REQ:
-                ind = tp.isotp_rx_frame(ep, bytes(m.data))
-                if ind & tp.ISOTP_IND_RX_OK:
-                    req = list(ep.rx_buf[: ep.rx_len])
-                    n = u.uds_request(srv, app, dem, req, len(req), 0, resp, len(resp))
-                    if n:
-                        tp.isotp_send(ep, bytes(resp[:n]), n)
-        while True:
-            ind, dl = tp.isotp_tx_frame(ep, out)
-            if dl == 0:
-                break
-            bus.send(
-                can.Message(
-                    arbitration_id=RESP,
-                    data=bytes(out[:dl]),
-                    is_fd=True,
-                    is_extended_id=False,
-                    bitrate_switch=True,
-                )
-            )
-        nxt += 0.001
-        time.sleep(max(0.0, nxt - time.monotonic()))
-    bus.shutdown()
 
 
 def test_udsoncan_over_can_isotp_reads_writes_and_clears():
@@ -95,7 +36,7 @@ def test_udsoncan_over_can_isotp_reads_writes_and_clears():
     )
     try:
         with Client(conn, config=cfg, request_timeout=2) as c:
-            assert c.read_data_by_identifier_first(0x0101) == (111, 222, 333, 444)
+            assert c.read_data_by_identifier_first(0x0101) == CURRENTS_MA
             c.change_session(3)
             c.unlock_security_access(1)
             c.write_data_by_identifier(0xF190, "WDB1234561A000001")

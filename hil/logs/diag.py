@@ -344,7 +344,7 @@ def uds_message_name(payload) -> tuple[str, str]:
     sid = payload[0]
     if sid == UDS_NEGATIVE_RESPONSE:
         if len(payload) < 3:
-            return "unknown", f"negative response of {len(payload)} bytes (3 expected)"
+            return "unknown", f"negative response cut short ({len(payload)} of 3 bytes)"
         service = _service(payload[1], False)
         what = f"{service.get_name()} (0x{payload[1]:02X})" if service else f"service 0x{payload[1]:02X}"
         return "negative", f"{what}: {nrc_name(payload[2])}"
