@@ -192,7 +192,8 @@ def test_docs_table_is_the_busload_output(sensing, part):
     db = cantools.database.load_file(str(DBC_PATH))
     report = busload.bus_load(db, sensing=sensing)
     text = busload.format_report(report) if part == "cyclic" else busload.format_diag_report(db, report)
-    table = [line for line in text.splitlines() if line.startswith("|")]
+    # the cyclic table's rows; the diagnostic cases as printed, the lines around their table too
+    table = [line for line in text.splitlines() if line.startswith("|") or part == "diagnostic"]
     assert len(table) > 3
     docs = DOCS_CAN.read_text().splitlines()
     assert any(docs[i : i + len(table)] == table for i in range(len(docs))), (
