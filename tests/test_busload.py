@@ -289,3 +289,34 @@ def test_a_database_without_diagnostic_frames_has_no_cases(tmp_path, capsys):
     report = busload.bus_load(db)
     assert report.event_driven == [] and busload.default_diag_cases(db, report) == []
     assert "Diagnostic" not in _busload_out(capsys, "--dbc", str(foreign))
+
+
+def test_the_diagnostic_case_asked_for(capsys):
+    out = _busload_out(capsys, "--uds-size", "300", "--st-min", "2", "--daq-odts", "3", "--daq-period", "5")
+    cases = out[out.index("Diagnostic and calibration traffic") :]
+    rows = [line for line in cases.splitlines() if line.startswith("| ")]
+    # one 64-byte CF (407.0 us) every 2 ms; three 64-byte DTOs every 5 ms
+    assert rows[2:] == [
+        "| UDS response of 300 bytes, STmin 2 ms | 1 x DIAG_RESP_PHYS (64) | 407.0 | 2 ms | 20.35 | 65.90 "
+        "| no |",
+        "| XCP DAQ, 3 ODTs of 64 bytes every 5 ms | 3 x XCP_RES (64) | 1221.0 | 5 ms | 24.42 | 69.97 | no |",
+    ]
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--uds-size", "0"], r"a UDS response of 0 bytes: the ISO-TP endpoint sends 1..4095"),
+        (["--uds-size", "4096"], r"4096 bytes"),
+        (["--uds-size", "10", "--st-min", "128"], r"STmin 128 ms is not 0..127 ms"),
+        (["--daq-odts", "253"], r"253 ODTs: a DAQ list with a one-byte PID has 1..252"),
+        (["--daq-odts", "1", "--daq-period", "0"], r"a DAQ period of 0.0 ms is not a positive time"),
+        (["--daq-odts", "1", "--daq-period", "nan"], r"a DAQ period of nan ms"),
+    ],
+)
+def test_a_diagnostic_case_out_of_range_is_one_line(argv, match):
+    parser = argparse.ArgumentParser(prog="hil")
+    busload_cmd.add_subparser(parser.add_subparsers())
+    args = parser.parse_args(["busload", *argv])
+    with pytest.raises(CliError, match=match):
+        args.func(args)

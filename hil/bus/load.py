@@ -654,6 +654,51 @@ def default_diag_cases(db, report: BusLoadReport) -> list[DiagCase]:
     return cases
 
 
+#: The most ODTs a DAQ list's DTOs can name with a one-byte PID (0x00..0xFB).
+XCP_ODTS_MAX = 0xFC
+#: The largest STmin in ms (0x00..0x7F, ISO 15765-2).
+ISOTP_STMIN_MS_MAX = 0x7F
+
+
+def custom_diag_cases(
+    db,
+    *,
+    uds_size: int | None = None,
+    st_min_ms: int = 0,
+    daq_odts: int | None = None,
+    daq_period_ms: float = 1.0,
+) -> list[DiagCase]:
+    """The cases asked for: a UDS response of ``uds_size`` bytes at ``st_min_ms``, an XCP DAQ list of
+    ``daq_odts`` ODTs every ``daq_period_ms``; :class:`BusLoadError` for a value out of range or
+    a database without the firmware's diagnostic identifiers."""
+    from firmware_py.isotp import ISOTP_BUF_SIZE
+    from firmware_py.messages import DIAG_REQ_PHYS_FRAME_ID, DIAG_RESP_PHYS_FRAME_ID, XCP_RES_FRAME_ID
+
+    cases = []
+    if uds_size is not None:
+        if not 1 <= uds_size <= ISOTP_BUF_SIZE:
+            raise BusLoadError(
+                f"a UDS response of {uds_size} bytes: the ISO-TP endpoint sends 1..{ISOTP_BUF_SIZE}"
+            )
+        if not 0 <= st_min_ms <= ISOTP_STMIN_MS_MAX:
+            raise BusLoadError(f"STmin {st_min_ms} ms is not 0..{ISOTP_STMIN_MS_MAX} ms")
+        response = _diag_message_name(db, DIAG_RESP_PHYS_FRAME_ID)
+        request = _diag_message_name(db, DIAG_REQ_PHYS_FRAME_ID)
+        if response is None or request is None:
+            raise BusLoadError("the database has no UDS messages of the firmware's identifiers")
+        cases.append(uds_response_case(uds_size, st_min_ms, response=response, request=request))
+    if daq_odts is not None:
+        if not 1 <= daq_odts <= XCP_ODTS_MAX:
+            raise BusLoadError(f"{daq_odts} ODTs: a DAQ list with a one-byte PID has 1..{XCP_ODTS_MAX}")
+        if not (math.isfinite(daq_period_ms) and daq_period_ms > 0):
+            raise BusLoadError(f"a DAQ period of {daq_period_ms} ms is not a positive time")
+        xcp = _diag_message_name(db, XCP_RES_FRAME_ID)
+        if xcp is None:
+            raise BusLoadError("the database has no XCP message of the firmware's identifiers")
+        cases.append(xcp_daq_case(daq_odts, daq_period_ms, message=xcp))
+    return cases
+
+
 def format_diag_report(db, report: BusLoadReport, cases: list[DiagCase] | None = None) -> str:
     """The diagnostic and calibration cases (:func:`default_diag_cases` if none are given), each
     alone on top of the cyclic load of ``report``, as a Markdown table and the lines that say what
