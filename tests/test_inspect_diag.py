@@ -333,3 +333,15 @@ def test_well_formed_diagnostic_frames_are_accounted_for_in_a_runs_verdict(db, u
         "2 diagnostic frames in the log that their protocol does not read: DIAG_REQ_PHYS (PCI type 4) 1, "
         "XCP_CMD (unknown command 0x42) 1"
     ]
+
+
+def test_the_32_bit_ff_dl_escape_is_put_back_together(db):
+    """A 5000-byte message (above the 12-bit FF_DL): the escape first frame's 58 bytes, then 79 CFs
+    (78 of 63 bytes and a last of 28, padded to 32); only its first 4095 bytes are kept."""
+    size = 5000
+    ff = bytes([0x10, 0x00]) + size.to_bytes(4, "big") + bytes([0x62, 0xF1, 0x90]) + bytes(55)
+    cfs = [_cf((i + 1) & 0x0F) for i in range(78)] + [bytes([0x20 | 79 & 0x0F]) + bytes(31)]
+    assert 58 + 78 * 63 + 28 == size
+    s = _one(_frames(msgs.DIAG_RESP_PHYS_FRAME_ID, ff, *cfs), db)
+    assert (s.first_frames, s.consecutive_frames, s.isotp_errors, s.bad_frames) == (1, 79, {}, {})
+    assert s.uds == {"positive ReadDataByIdentifier (0x62) 0xF190 DID_VIN": 1}

@@ -41,10 +41,15 @@ import functools
 from dataclasses import dataclass, field
 
 from firmware_py import isotp as tp
+from hil.bus.load import PAYLOAD_UDS, PAYLOAD_XCP
 from hil.logs.frame import LogFrame
 
-PROTOCOL_UDS = "UDS"
-PROTOCOL_XCP = "XCP"
+#: The database's ``PayloadProtocol`` values this module reads (:mod:`hil.bus.load`).
+PROTOCOL_UDS = PAYLOAD_UDS
+PROTOCOL_XCP = PAYLOAD_XCP
+#: The bytes of a message kept while it is received: the ISO-TP endpoint's buffer, more than any
+#: name needs; a longer message (the 32-bit FF_DL escape) is counted to its end, not kept.
+KEPT_BYTES = tp.ISOTP_BUF_SIZE
 NS_PER_MS = 1_000_000
 #: N_Cr, the longest wait for the next consecutive frame (ISO 15765-2's 1000 ms, the endpoint's).
 N_CR_MS = tp.IsotpConfig().n_cr_ms
@@ -405,7 +410,8 @@ class _IsotpReceiver:
 
     def __init__(self, stats: DiagStats) -> None:
         self.stats = stats
-        self.buf: bytearray | None = None  # the message being received
+        self.buf: bytearray | None = None  # the message being received (its first KEPT_BYTES)
+        self.received = 0  # its bytes received
         self.size = 0
         self.rx_dl = 0
         self.next_sn = 0
@@ -457,6 +463,7 @@ class _IsotpReceiver:
                 ff_dl = data[2] << 24 | data[3] << 16 | data[4] << 8 | data[5]
                 start = FF_ESCAPE_HEADER
             self.buf = bytearray(data[start:])
+            self.received = len(self.buf)
             self.size, self.rx_dl, self.next_sn, self.last_ns = ff_dl, n, 1, frame.timestamp_ns
             return
         s.consecutive_frames += 1
@@ -470,15 +477,18 @@ class _IsotpReceiver:
         if sn != self.next_sn:
             self._error(f"wrong SN (N_WRONG_SN: {sn} for {self.next_sn})")
             return
-        remaining = self.size - len(self.buf)
+        remaining = self.size - self.received
         last = remaining <= self.rx_dl - 1
         if (not last and n != self.rx_dl) or (last and (n > self.rx_dl or n - 1 < remaining)):
             self._error(f"CF of {n} bytes (RX_DL {self.rx_dl}, {remaining} bytes to come)")
             return
-        self.buf += data[1 : 1 + min(remaining, n - 1)]
+        taken = min(remaining, n - 1)
+        if len(self.buf) < KEPT_BYTES:
+            self.buf += data[1 : 1 + min(taken, KEPT_BYTES - len(self.buf))]
+        self.received += taken
         self.next_sn = (sn + 1) & 0x0F
         self.last_ns = frame.timestamp_ns
-        if len(self.buf) >= self.size:
+        if self.received >= self.size:
             payload, self.buf = self.buf, None
             self._complete(payload)
 
@@ -565,13 +575,13 @@ def frame_problem(protocol: str, data, *, command_channel: bool = False) -> str 
 def xcp_command_channels(db) -> set[tuple[int, bool]]:
     """The XCP messages of a cantools database that carry the master's commands: those whose
     senders send no message of signals (the slave, the ECU, sends its cyclic frames too)."""
-    from hil.bus.load import PAYLOAD_XCP, is_diagnostic, message_payload_protocol
+    from hil.bus.load import is_diagnostic, message_payload_protocol
 
     cyclic_senders = {s for m in db.messages if not is_diagnostic(m) for s in m.senders}
     return {
         (m.frame_id, bool(m.is_extended_frame))
         for m in db.messages
-        if message_payload_protocol(m) == PAYLOAD_XCP and not cyclic_senders & set(m.senders)
+        if message_payload_protocol(m) == PROTOCOL_XCP and not cyclic_senders & set(m.senders)
     }
 
 
