@@ -245,8 +245,8 @@ def log_reasons(report, frames, *, sent: dict[int, int], account: LineAccount | 
             # it is one its protocol reads (hil.logs.diag), whoever sent it
             layout, command = diagnostic[key]
             problem = "remote frame" if f.is_remote else None
-            if problem is None and len(f.data) > layout.length:
-                problem = f"{len(f.data)} bytes"
+            if problem is None and f.data and not layout.length_ok(len(f.data)):
+                problem = f"{len(f.data)} bytes, above its {layout.length}"
             if problem is None:
                 problem = frame_problem(layout.protocol, f.data, command_channel=command)
             if problem is not None:
