@@ -345,3 +345,19 @@ def test_the_32_bit_ff_dl_escape_is_put_back_together(db):
     s = _one(_frames(msgs.DIAG_RESP_PHYS_FRAME_ID, ff, *cfs), db)
     assert (s.first_frames, s.consecutive_frames, s.isotp_errors, s.bad_frames) == (1, 79, {}, {})
     assert s.uds == {"positive ReadDataByIdentifier (0x62) 0xF190 DID_VIN": 1}
+
+
+def test_a_functional_request_with_the_suppress_bit(db):
+    frames = _frames(
+        msgs.DIAG_REQ_FUNC_FRAME_ID,
+        bytes([0x02, 0x3E, 0x80]),  # unpadded: a tester need not pad
+        bytes([0x02, 0x10, 0x81]).ljust(8, b"\xcc"),
+        bytes([0x00, 0x03, 0x19, 0x02, 0xFF]).ljust(12, b"\xcc"),  # the escape SF in 12 bytes
+    )
+    s = _one(frames, db)
+    assert s.uds == {
+        "request TesterPresent (0x3E) 0x00, suppressPosRsp": 1,
+        "request DiagnosticSessionControl (0x10) defaultSession (0x01), suppressPosRsp": 1,
+        "request ReadDTCInformation (0x19) reportDTCByStatusMask (0x02)": 1,
+    }
+    assert s.requests == 3 and s.bad_frames == {} and s.name == "DIAG_REQ_FUNC"
