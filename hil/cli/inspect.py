@@ -109,7 +109,9 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
         "extension is read as candump unless the file starts as BLF or MDF), and "
         "print per message: count, rate, period and jitter against the DBC cycle time, E2E "
         "Profile 2 CRC and counter errors, wrong-length and undecodable frames, and the "
-        "min/max of every signal; then the measured bus load and its worst 10 ms window.",
+        "min/max of every signal; then the measured bus load and its worst 10 ms window; then "
+        "the diagnostic and calibration traffic (UDS on ISO-TP, XCP): every message named, ISO-TP "
+        "and XCP errors and bad frames counted.",
     )
     parser.add_argument("log", type=Path, metavar="LOG", help="log file: candump -L, .asc, .blf or .mf4")
     parser.add_argument("--dbc", type=Path, default=DBC_PATH, help=f"database file (default: {DBC_PATH})")
