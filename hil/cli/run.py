@@ -21,5 +21,5 @@ def _do_run(args) -> int:
     for line in outcome.lines:
         print(line)
     verdict = outcome.verdict_lines()
-    print(*verdict, sep="\n", file=sys.stdout if outcome.valid else sys.stderr)
+    print(*verdict, sep="\n", file=sys.stdout if outcome.exit_status == 0 else sys.stderr)
     return outcome.exit_status
