@@ -84,6 +84,7 @@ void xcp_app_init(xcp_app_ctx_t *ctx, const ecu_state_t *state, const ecu_cal_t 
         ctx->working = working;
         ctx->ecu_page = (uint8_t)XCP_CAL_PAGE_REFERENCE;
         ctx->xcp_page = (uint8_t)XCP_CAL_PAGE_REFERENCE;
+        ctx->cal_pending = 0u;
         copy_bytes((uint8_t *)working, (const uint8_t *)reference, (uint32_t)sizeof(ecu_cal_t));
     }
 }
@@ -126,6 +127,9 @@ uint8_t xcp_app_write(void *ctx, uint32_t addr, uint8_t ext, const uint8_t *data
         ((kind == XCP_APP_OBJ_WORKING) ||
          ((kind == XCP_APP_OBJ_SEGMENT) && (app->xcp_page == (uint8_t)XCP_CAL_PAGE_WORKING)))) {
         copy_bytes((uint8_t *)app->working + offset, data, n);
+        if (app->ecu_page == (uint8_t)XCP_CAL_PAGE_WORKING) {
+            app->cal_pending = 1u;
+        }
         ok = 1u;
     }
     return ok;
@@ -153,8 +157,9 @@ uint8_t xcp_app_set_cal_page(void *ctx, uint8_t segment, uint8_t page, uint8_t m
     } else if ((page != XCP_CAL_PAGE_REFERENCE) && (page != XCP_CAL_PAGE_WORKING)) {
         err = XCP_ERR_PAGE_NOT_VALID;
     } else if (app != NULL) {
-        if ((mode & XCP_PAGE_MODE_ECU) != 0u) {
+        if (((mode & XCP_PAGE_MODE_ECU) != 0u) && (app->ecu_page != page)) {
             app->ecu_page = page;
+            app->cal_pending = 1u;
         }
         if ((mode & XCP_PAGE_MODE_XCP) != 0u) {
             app->xcp_page = page;
@@ -196,6 +201,9 @@ uint8_t xcp_app_copy_cal_page(void *ctx, uint8_t src_segment, uint8_t src_page, 
         err = XCP_ERR_PAGE_NOT_VALID;
     } else if (src_page == XCP_CAL_PAGE_REFERENCE) {
         copy_bytes((uint8_t *)app->working, (const uint8_t *)app->reference, (uint32_t)sizeof(ecu_cal_t));
+        if (app->ecu_page == (uint8_t)XCP_CAL_PAGE_WORKING) {
+            app->cal_pending = 1u;
+        }
     } else {
         err = XCP_OK;
     }
@@ -209,4 +217,22 @@ const ecu_cal_t *xcp_app_ecu_cal(const xcp_app_ctx_t *ctx)
         cal = (ctx->ecu_page == (uint8_t)XCP_CAL_PAGE_WORKING) ? ctx->working : ctx->reference;
     }
     return cal;
+}
+
+const ecu_cal_t *xcp_app_take_calibration(xcp_app_ctx_t *ctx)
+{
+    const ecu_cal_t *cal = NULL;
+    if ((ctx != NULL) && (ctx->cal_pending != 0u)) {
+        ctx->cal_pending = 0u;
+        cal = xcp_app_ecu_cal(ctx);
+    }
+    return cal;
+}
+
+void xcp_app_calibration_refused(xcp_app_ctx_t *ctx)
+{
+    if ((ctx != NULL) && (ctx->state != NULL)) {
+        ctx->ecu_page = (ctx->state->cal == ctx->working) ? (uint8_t)XCP_CAL_PAGE_WORKING
+                                                           : (uint8_t)XCP_CAL_PAGE_REFERENCE;
+    }
 }

@@ -48,6 +48,7 @@ typedef struct {
     ecu_cal_t *working;         /* its RAM copy */
     uint8_t ecu_page;           /* XCP_CAL_PAGE_*: the page the ECU is to run on */
     uint8_t xcp_page;           /* the page the calibration segment's addresses reach */
+    uint8_t cal_pending;        /* 1: the ECU's page was switched or the working page it runs on written */
 } xcp_app_ctx_t;
 
 /** @brief Both pages the reference, the working page a copy of it (nothing for a NULL pointer). */
@@ -78,6 +79,20 @@ uint32_t xcp_app_get_id(void *ctx, uint8_t id_type, uint32_t *addr, uint8_t *ext
 
 /** @brief The block of the page the ECU is to run on (ecu_page). */
 const ecu_cal_t *xcp_app_ecu_cal(const xcp_app_ctx_t *ctx);
+
+/**
+ * @brief The 1 ms task's live calibration, before ecu_step: the block to hand ecu_calibrate when
+ *        the ECU's page was switched (SET_CAL_PAGE with the ECU mode to another page), or written
+ *        while the ECU runs on it (DOWNLOAD into the working page, COPY_CAL_PAGE onto it), since the
+ *        last call; NULL when nothing changed (and for NULL). Clears the pending flag.
+ */
+const ecu_cal_t *xcp_app_take_calibration(xcp_app_ctx_t *ctx);
+
+/**
+ * @brief ecu_calibrate refused the block xcp_app_take_calibration gave: the ECU's page is again the
+ *        one the state runs on (state->cal), so GET_CAL_PAGE tells the truth (nothing for NULL).
+ */
+void xcp_app_calibration_refused(xcp_app_ctx_t *ctx);
 
 #ifdef __cplusplus
 }

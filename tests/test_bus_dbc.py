@@ -72,3 +72,13 @@ def test_the_cyclic_frames_have_their_one_length():
     assert not m.is_diagnostic and m.protocol == "Signals"
     assert [n for n in range(70) if m.length_ok(n)] == [messages.ECU_DAMPER_CMD_LENGTH]
     assert {x.name for x in dbc.layout().values() if x.is_diagnostic} == set(DIAG_NAMES)
+
+
+def test_the_lockstep_markers_are_no_identifier_of_the_database():
+    """The simulation's group markers (hil.bus.lockstep) are dropped by every node and the logger:
+    an identifier of the database there would be lost (XCP's commands were, on 0x7F0)."""
+    from hil.bus import dbc
+    from hil.bus.lockstep import MARKER_IDS
+
+    ids = {m.frame_id for m in dbc.database().messages}
+    assert not MARKER_IDS & ids, sorted(hex(i) for i in MARKER_IDS & ids)

@@ -221,7 +221,7 @@ def test_plant_node_survives_any_frame():
             can.Message(arbitration_id=0x101, is_remote_frame=True, is_extended_id=False),
             can.Message(arbitration_id=0x101, data=bytes(8), is_extended_id=False),  # classic, 8 B
             can.Message(arbitration_id=0x101, data=bytes(12), is_fd=True, is_extended_id=False),  # bad CRC
-            can.Message(arbitration_id=0x7F0, data=b"\x01\x01", is_extended_id=False),
+            can.Message(arbitration_id=0x7FC, data=b"\x01\x01", is_extended_id=False),  # a marker
         ]
         for msg in junk:
             node._handle(msg)

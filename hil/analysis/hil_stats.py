@@ -23,7 +23,7 @@ ERROR_FRAMES_NAME = "error frames"
 
 def frame_counts(report: InspectReport) -> dict[str, int]:
     """Frames of the log by message name; an identifier the database lacks by its hex number
-    (``0x7F0``), error frames as :data:`ERROR_FRAMES_NAME`."""
+    (``0x6F1``), error frames as :data:`ERROR_FRAMES_NAME`."""
     counts: dict[str, int] = {}
     for ms in report.messages:
         name = ms.name if ms.known else f"0x{ms.frame_id:X}"

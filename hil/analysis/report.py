@@ -456,6 +456,9 @@ def _hil_rows(h: dict) -> list[str]:
         rows.append(f"| ECU fault memory at exit (DTC, status) | {dtcs_phrase(ecu['dtcs'])} |")
     if ecu.get("diag_resets"):
         rows.append(f"| ECU resets asked by a diagnostic request | {ecu['diag_resets']} |")
+    if ecu.get("xcp_calibrations") or ecu.get("xcp_refused"):
+        taken, refused = ecu["xcp_calibrations"], ecu["xcp_refused"]
+        rows.append(f"| live calibrations over XCP taken / refused | {taken} / {refused} |")
     if lat["p50"] is not None:
         rows.append(
             f"| command latency p50 / p99 / max (wall clock) | {1e6 * lat['p50']:.0f} / "

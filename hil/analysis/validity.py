@@ -33,6 +33,8 @@ below turns one kind of evidence into a sentence; a run with no sentence is vali
 * **Non-finite states**: a NaN or infinite value in the truth trace (tick and output named).
 * **ECU resets**: a diagnostic request (UDS ECUReset) restarted the ECU during the run (its
   events say at which task run): what follows is another power-up's.
+* **Live calibration**: the ECU took a calibration over XCP during the run (its events say at
+  which task run and on which page): the run's numbers come from more than one calibration.
 
 With faults inserted the errors they are meant to cause in the nodes are the point of the
 run, so the nodes' error counters, states and fail-safes are left out when a fault acted
@@ -462,6 +464,25 @@ def ecu_resets(events_paths) -> list[int]:
     return [int(ev["run"]) for path in events_paths for ev in read_jsonl(path) if "ecu_reset" in ev]
 
 
+def live_calibrations(events_paths) -> list[tuple[int, str, int]]:
+    """``(task run, page, ecu_calibrate's code)`` of every live calibration over XCP in the events."""
+    return [
+        (int(ev["run"]), str(ev["calibration"]), int(ev["rc"]))
+        for path in events_paths
+        for ev in read_jsonl(path)
+        if "calibration" in ev
+    ]
+
+
+def calibration_live_reasons(taken: list[tuple[int, str, int]]) -> list[str]:
+    """A run calibrated live over XCP: its numbers come from more than one calibration."""
+    applied = [(run, page) for run, page, rc in taken if rc == 0]
+    if not applied:
+        return []
+    runs = ", ".join(f"{run} ({page} page)" for run, page in applied)
+    return [f"the ECU was calibrated live over XCP at task run {runs}: the run's numbers mix calibrations"]
+
+
 def reset_reasons(resets: list[int]) -> list[str]:
     """An ECU reset by a diagnostic request: its numbers after the reset are another power-up's."""
     if not resets:
@@ -532,8 +553,9 @@ def scenario_validity(
         reasons += log_reasons(inspection.report, inspection.frames, sent=sent, account=account)
         bus_counts = status_frame_counts(inspection.report)
     states = ecu_states(run.ecu_events)
-    checked.append("ECU resets by diagnostic requests")
+    checked.append("ECU resets by diagnostic requests, live calibrations over XCP")
     reasons += reset_reasons(ecu_resets(run.ecu_events))
+    reasons += calibration_live_reasons(live_calibrations(run.ecu_events))
     reasons += node_reasons(plant, ecu_runs, states, account=account, bus_counts=bus_counts)
     checked.append("the plant's damper and the ECU's calibration against the run's model")
     reasons += calibration_reasons(ecu_runs, semi.model, plant.get("damper"))

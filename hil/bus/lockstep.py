@@ -5,7 +5,7 @@ In lockstep each tick carries exactly one sensor frame (plant to ECU: ``PLANT_SE
 ``ECU_DAMPER_CMD`` (ECU to plant), and that frame is what the receiving node waits for.
 A fault inserter that drops, holds back or releases frames breaks the one-frame rule,
 so around every such tick it brackets what it does send with two simulation-only
-frames: ``GROUP_BEGIN`` (0x7F0) and ``GROUP_END`` (0x7F1), classic, 2 bytes: the ID
+frames: ``GROUP_BEGIN`` (0x7FC) and ``GROUP_END`` (0x7FD), classic, 2 bytes: the ID
 of the message concerned, little-endian. A receiver that sees ``GROUP_BEGIN`` collects
 frames until ``GROUP_END``, which completes the tick (with zero, one or several of the
 message's frames). Without faults no marker is ever sent.
@@ -42,8 +42,8 @@ MODES_HELP = (
     "wall clock as on a bench, the plant never waits, late or missing answers are counted as missed "
     "deadlines (needed with a real ECU on a real adapter)"
 )
-GROUP_BEGIN_ID = 0x7F0
-GROUP_END_ID = 0x7F1
+GROUP_BEGIN_ID = 0x7FC  # outside the database's identifiers (tests/test_bus_dbc.py)
+GROUP_END_ID = 0x7FD
 MARKER_IDS = frozenset({GROUP_BEGIN_ID, GROUP_END_ID})
 
 

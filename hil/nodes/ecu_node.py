@@ -68,6 +68,7 @@ from firmware_py.messages import (
     PLANT_STATE_FINISHED,
     PLANT_STATUS_FRAME_ID,
     PLANT_STATUS_LENGTH,
+    XCP_CMD_FRAME_ID,
     unpack_plant_status,
 )
 from hil.bus.config import BusConfigError, add_bus_arguments, bus_config, open_bus_from_args
@@ -105,11 +106,11 @@ READY_LINE = "READY"
 
 def firmware_ids(sensing: str = IDEAL) -> frozenset[int]:
     """Identifiers the firmware reads in ``sensing`` (its two tasks ignore every other one): the
-    sensor frame of that sensing, ``PLANT_STATUS``, the chassis bus's frames and the diagnostic
-    requests (physical and functional)."""
+    sensor frame of that sensing, ``PLANT_STATUS``, the chassis bus's frames, the diagnostic
+    requests (physical and functional) and the XCP master's commands."""
     return (
         frozenset({sensor_frame(sensing).frame_id, PLANT_STATUS_FRAME_ID, DIAG_REQ_PHYS_FRAME_ID})
-        | {DIAG_REQ_FUNC_FRAME_ID}
+        | {DIAG_REQ_FUNC_FRAME_ID, XCP_CMD_FRAME_ID}
         | CHASSIS_BUS_IDS
     )
 
@@ -160,6 +161,9 @@ class EcuNode:
         self.diag, self.nv_result = firmware.diag_init(nv_image)
         self.nv_writes = 0  # images written (to the file, or kept)
         self.diag_resets = 0  # ECU resets a diagnostic request asked for
+        self.xcp_calibrations = 0  # live calibrations the XCP master made (ecu_calibrate took them)
+        self.xcp_refused = 0  # and those ecu_calibrate refused
+        self.xcp, self.xcp_missing = self._open_xcp()
         #: the receive queue: the driver's FIFO, or the firmware's own limit (PIL: its harness buffer)
         self.rx_queue_length = rx_queue_length(firmware.rx_capacity)
         self.pending: deque[tuple[int, bytes]] = deque(maxlen=self.rx_queue_length)
@@ -210,8 +214,12 @@ class EcuNode:
         sensor frame): the command the firmware returns is not sent, its status frame is."""
         rx = list(self.pending)
         self.pending.clear()
+        if self.xcp is not None:
+            self._calibrate_live()
         frames = self.firmware.ecu_step(self.state, rx)
         frames += self.firmware.diag_step(self.diag, self.state, rx)
+        if self.xcp is not None:
+            frames += self.xcp.after_step(self.state, rx, self.steps)
         self._sync_nv()
         self._record_changes()
         self.steps += 1
@@ -221,6 +229,26 @@ class EcuNode:
         reset = self.firmware.diag_reset_request(self.diag)
         if reset:
             self._reset(reset)
+
+    def _open_xcp(self):
+        """The firmware's XCP task on the state, or ``(None, why not)``."""
+        try:
+            return self.firmware.xcp_open(self.state), None
+        except FirmwareError as exc:
+            return None, str(exc)
+
+    def _calibrate_live(self) -> None:
+        """Before the step: a calibration the XCP master made since the last run (xcp_task)."""
+        taken = self.xcp.before_step(self.state)
+        if taken is None:
+            return
+        page, rc = taken
+        if rc == 0:
+            self.xcp_calibrations += 1
+        else:
+            self.xcp_refused += 1
+        if self.events_file is not None:
+            self.events_file.write(json.dumps({"run": self.steps, "calibration": page, "rc": rc}) + "\n")
 
     def _sync_nv(self) -> None:
         """The host's NVM driver: the fault memory's image, when it changed, to the file."""
@@ -239,6 +267,7 @@ class EcuNode:
             self.events_file.write(json.dumps({"run": self.steps, "ecu_reset": kind}) + "\n")
         self.state = self.firmware.ecu_init()
         self.diag, self.nv_result = self.firmware.diag_init(self.nv_image)
+        self.xcp, self.xcp_missing = self._open_xcp()  # a reset ends the XCP session, as on an ECU
         self.diag_resets += 1
 
     def _record_changes(self) -> None:
@@ -321,6 +350,10 @@ class EcuNode:
             "diag_resets": self.diag_resets,
             "diag_tx_refused": self.diag.tx_refused,
             "dtcs": reported_dtcs(self.diag.dem.status),
+            # XCP: on, or why not; the live calibrations taken and refused
+            "xcp": "on" if self.xcp is not None else self.xcp_missing,
+            "xcp_calibrations": self.xcp_calibrations,
+            "xcp_refused": self.xcp_refused,
         }
 
     def run(self) -> None:

@@ -7,7 +7,8 @@
 and the diagnostic task that runs after each ``ecu_step`` (``firmware_py/diag.py``):
 ``diag_init(image) -> (diag, nv_result)``, ``diag_step(diag, state, rx_frames) -> tx_frames``,
 ``diag_nv_image(diag) -> bytes | None`` (the fault memory's image when it changed, which clears
-the change) and ``diag_reset_request(diag) -> UDS_RESET_*``.
+the change) and ``diag_reset_request(diag) -> UDS_RESET_*``; and ``xcp_open(state)``, the XCP
+task on the state (:mod:`hil.twin.xcp_task`; ``pil``: :class:`FirmwareError`, none yet).
 The state has the field names of ``firmware_py.ecu.EcuState`` in every backend (a ctypes
 ``ecu_state_t`` for the C ones), so the node reads its state and counters the same way.
 
@@ -94,6 +95,11 @@ class PythonFirmware:
     def diag_reset_request(self, diag) -> int:
         return diag.srv.reset_request
 
+    def xcp_open(self, state):
+        from hil.twin.xcp_task import PyXcpTask
+
+        return PyXcpTask(state)
+
     def close(self) -> None:
         pass
 
@@ -134,6 +140,15 @@ class _CFirmware:
 
     def diag_reset_request(self, diag) -> int:
         return self.twin.diag_reset_request(diag)
+
+    def xcp_open(self, state):
+        """The XCP task on ``state`` (the host library's); the Cortex-M4 image has none yet."""
+        from hil.twin.pil import PilTwin
+        from hil.twin.xcp_task import CXcpTask
+
+        if isinstance(self.twin, PilTwin):
+            raise FirmwareError("pil firmware: no XCP task on the emulated Cortex-M4 yet")
+        return CXcpTask(self.twin, state)
 
     def close(self) -> None:
         pass

@@ -306,6 +306,7 @@ class PyXcpApp:
         self.working = bytearray(self.reference)
         self.ecu_page = XCP_CAL_PAGE_REFERENCE
         self.xcp_page = XCP_CAL_PAGE_REFERENCE
+        self.cal_pending = 0  # 1: the ECU's page switched, or the working page it runs on written
         self._state = StateImage()
         size = len(self.reference)
         self._objects = (
@@ -351,6 +352,8 @@ class PyXcpApp:
         if kind == "state" or (kind == "segment" and self.xcp_page == XCP_CAL_PAGE_REFERENCE):
             return 0
         self.working[offset : offset + n] = bytes(data[pos : pos + n])
+        if self.ecu_page == XCP_CAL_PAGE_WORKING:
+            self.cal_pending = 1
         return 1
 
     def get_id(self, id_type: int):
@@ -370,8 +373,9 @@ class PyXcpApp:
             return XCP_ERR_SEGMENT_NOT_VALID
         if page not in (XCP_CAL_PAGE_REFERENCE, XCP_CAL_PAGE_WORKING):
             return XCP_ERR_PAGE_NOT_VALID
-        if mode & XCP_PAGE_MODE_ECU:
+        if mode & XCP_PAGE_MODE_ECU and self.ecu_page != page:
             self.ecu_page = page
+            self.cal_pending = 1
         if mode & XCP_PAGE_MODE_XCP:
             self.xcp_page = page
         return XCP_OK
@@ -398,12 +402,26 @@ class PyXcpApp:
             return XCP_ERR_PAGE_NOT_VALID
         if src_page == XCP_CAL_PAGE_REFERENCE:
             self.working[:] = self.reference
+            if self.ecu_page == XCP_CAL_PAGE_WORKING:
+                self.cal_pending = 1
         return XCP_OK
 
     def ecu_cal_image(self) -> bytes:
         """The bytes of the page the ECU is to run on (``ecu_page``; :func:`block_of_image` makes
         the block of them)."""
         return self.reference if self.ecu_page == XCP_CAL_PAGE_REFERENCE else bytes(self.working)
+
+    def take_calibration(self) -> bytes | None:
+        """``xcp_app_take_calibration``: the image of the ECU's page when it was switched or the
+        working page it runs on written since the last call (clears the flag), else None."""
+        if not self.cal_pending:
+            return None
+        self.cal_pending = 0
+        return self.ecu_cal_image()
+
+    def calibration_refused(self, running_on_working: bool) -> None:
+        """``xcp_app_calibration_refused``: the ECU's page is the one the state still runs on."""
+        self.ecu_page = XCP_CAL_PAGE_WORKING if running_on_working else XCP_CAL_PAGE_REFERENCE
 
 
 def block_of_image(image) -> EcuCal:
@@ -448,6 +466,7 @@ class XcpAppCtx(ctypes.Structure):
         ("working", ctypes.c_void_p),
         ("ecu_page", ctypes.c_uint8),
         ("xcp_page", ctypes.c_uint8),
+        ("cal_pending", ctypes.c_uint8),
     ]
 
 
@@ -463,6 +482,8 @@ def _c_app_signatures(lib) -> None:
         ("xcp_app_get_cal_page", [c.c_void_p, c.c_uint8, c.c_uint8], c.c_int32),
         ("xcp_app_copy_cal_page", [c.c_void_p, c.c_uint8, c.c_uint8, c.c_uint8, c.c_uint8], c.c_uint8),
         ("xcp_app_ecu_cal", [c.c_void_p], c.c_void_p),
+        ("xcp_app_take_calibration", [c.c_void_p], c.c_void_p),
+        ("xcp_app_calibration_refused", [c.c_void_p], None),
     ):
         fn = getattr(lib, name)
         fn.argtypes = argtypes
