@@ -16,7 +16,7 @@ from pathlib import Path
 
 import can
 import pytest
-from test_ecu import Plant
+from test_ecu import Plant, _corrupt_crc
 
 from firmware_py import dem as dm
 from firmware_py.dids import DID_CURRENTS, DID_STATES
@@ -34,10 +34,20 @@ class Rig:
     """An ECU node (Python firmware, realtime) in a thread on a python-can virtual bus, a plant
     thread sending PLANT_SENSORS every millisecond (``gap`` pauses it), and a tester's bus."""
 
-    def __init__(self, nv_path=None, nv_image=None, interface: str = "virtual") -> None:
+    def __init__(
+        self,
+        nv_path=None,
+        nv_image=None,
+        interface: str = "virtual",
+        firmware=None,
+        period_s: float = 0.001,
+        mode: str = "realtime",
+    ) -> None:
         self.interface = interface
+        self.period_s = period_s
+        self.corrupt = threading.Event()  # the plant's sensor frames sent with a wrong CRC
         self.channel = f"d{uuid.uuid4().hex[:12]}"
-        self.node = EcuNode(self._bus(), "realtime", nv_path=nv_path, nv_image=nv_image)
+        self.node = EcuNode(self._bus(), mode, firmware, nv_path=nv_path, nv_image=nv_image)
         self.stop = threading.Event()
         self.pause = threading.Event()
         self.threads = [threading.Thread(target=self.node.run), threading.Thread(target=self._plant)]
@@ -54,8 +64,10 @@ class Rig:
         while not self.stop.is_set():
             if not self.pause.is_set():
                 can_id, data = plant.sensors()
+                if self.corrupt.is_set():
+                    can_id, data = _corrupt_crc((can_id, data))
                 bus.send(can.Message(arbitration_id=can_id, data=data, is_fd=True, is_extended_id=False))
-            nxt += 0.001
+            nxt += self.period_s
             time.sleep(max(0.0, nxt - time.monotonic()))
         bus.shutdown()
 
@@ -322,3 +334,31 @@ def test_every_service_and_its_negative_responses_over_the_project_bus():
         assert nrc(lambda: c.control_dtc_setting(udsoncan.services.ControlDTCSetting.SettingType.off)) == (
             R.ServiceNotSupportedInActiveSession
         )
+
+
+@pytest.mark.parametrize("kind", ["python", "c", "pil"])
+def test_udsoncan_reads_live_data_and_a_confirmed_dtc_from_each_form_of_the_ecu(kind, c_build_dir):
+    """The Python firmware, the C twin on the host and the Cortex-M4 image in the emulator, each
+    behind the ECU node (lockstep: a task run per sensor frame, whatever the emulator's pace): the
+    same identifiers, the same DTC (frames with a wrong CRC) with its snapshot."""
+    from hil.twin.backends import open_firmware
+    from hil.twin.calibration import load_calibration
+
+    crc_dtc = dm.dem_dtc_of_event(dm.DEM_EVENT_E2E_CRC)
+    firmware = open_firmware(kind, load_calibration("paper"), c_build_dir)
+    period = 0.003 if kind == "pil" else 0.001  # the emulator takes most of a millisecond a run
+    with Rig(firmware=firmware, period_s=period, mode="lockstep") as rig, dc.client(rig.tester) as c:
+        assert c.read_data_by_identifier_first(DID_STATES)["state"] == ECU_STATE_RUN
+        currents = c.read_data_by_identifier_first(DID_CURRENTS)
+        assert [currents[k] for k in dc.CORNERS] == list(rig.node.state.current_ma)
+        assert confirmed(c) == []
+        rig.corrupt.set()
+        deadline = time.monotonic() + 10
+        while not rig.node.diag.dem.status[dm.DEM_EVENT_E2E_CRC] & dm.DEM_UDS_STATUS_CDTC:
+            assert time.monotonic() < deadline, "the CRC errors were not confirmed"
+            time.sleep(0.01)
+        rig.corrupt.clear()
+        assert set(confirmed(c)) == {crc_dtc, TIMEOUT_DTC}  # no valid frame meanwhile: a timeout too
+        snap = c.get_dtc_snapshot_by_dtc_number(crc_dtc, record_number=0x01).service_data.dtcs[0]
+        assert 0 < snap.snapshots[0].data["tick"] <= rig.node.diag.tick
+    assert rig.node.counters()["ecu"] == kind

@@ -63,11 +63,13 @@ class Records(DaqOnlinePolicy):
 
 
 class Rig:
-    """The ECU node (realtime) in a thread, a plant thread sending constant velocities every ms."""
+    """The ECU node (lockstep: a task run per sensor frame, whatever the firmware's pace) in a
+    thread, a plant thread sending constant velocities every ``period_s``."""
 
-    def __init__(self, firmware, events) -> None:
+    def __init__(self, firmware, events, period_s: float = 0.001) -> None:
+        self.period_s = period_s
         self.channel = f"xcp-{uuid.uuid4().hex}"
-        self.node = EcuNode(self._bus(), "realtime", firmware)
+        self.node = EcuNode(self._bus(), "lockstep", firmware)
         self.node.events_file = events
         self.stop = threading.Event()
         self.threads = [threading.Thread(target=self.node.run), threading.Thread(target=self._plant)]
@@ -81,7 +83,7 @@ class Rig:
         while not self.stop.is_set():
             can_id, data = plant.sensors(BODY, WHEEL)
             bus.send(can.Message(arbitration_id=can_id, data=data, is_fd=True, is_extended_id=False))
-            nxt += 0.001
+            nxt += self.period_s
             time.sleep(max(0.0, nxt - time.monotonic()))
         bus.shutdown()
 
@@ -102,20 +104,22 @@ class Rig:
         self.node.bus.shutdown()
 
     def wait(self, condition, what: str) -> None:
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + 10
         while not condition():
             assert time.monotonic() < deadline, what
             time.sleep(0.005)
 
 
-@pytest.mark.parametrize("kind", ["python", "c"])
+@pytest.mark.parametrize("kind", ["python", "c", "pil"])
 def test_pyxcp_measures_and_calibrates_the_running_ecu(kind, c_build_dir, tmp_path):
     firmware = open_firmware(kind, load_calibration("paper"), c_build_dir)
     events = open(tmp_path / "events.jsonl", "w", encoding="ascii", buffering=1)
     gain_addr = ECU_CAL_REF_ADDR + offset("ecu_cal_t", "skyhook_gain_abs_mn_per_lsb")
     currents_addr = ECU_STATE_ADDR + offset("ecu_state_t", "current_ma")
     state_addr = ECU_STATE_ADDR + offset("ecu_state_t", "state")
-    with Rig(firmware, events) as rig:
+    # the emulated Cortex-M4 takes most of a millisecond a task run: its plant sends every 3 ms,
+    # so the node's receive queue never overflows (it would drop the master's commands)
+    with Rig(firmware, events, 0.003 if kind == "pil" else 0.001) as rig:
         config = create_application_from_config(
             {
                 "Transport": {
@@ -197,19 +201,6 @@ def test_pyxcp_measures_and_calibrates_the_running_ecu(kind, c_build_dir, tmp_pa
     taken = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
     taken = [(e["calibration"], e["rc"] == 0) for e in taken if "calibration" in e]
     assert taken == [("working", True), ("working", True), ("working", False), ("reference", True)]
-
-
-def test_the_pil_ecu_says_it_has_no_xcp(c_build_dir):
-    pytest.importorskip("unicorn")
-    firmware = open_firmware("pil", load_calibration("paper"), c_build_dir)
-    bus = can.Bus(interface="virtual", channel=f"x{uuid.uuid4().hex}", fd=True)
-    try:
-        node = EcuNode(bus, "lockstep", firmware)
-        assert node.xcp is None
-        assert node.counters()["xcp"].startswith("pil firmware: no XCP task")
-    finally:
-        bus.shutdown()
-        firmware.close()
 
 
 def test_a_run_calibrated_live_is_said_so_by_the_verdict(tmp_path):

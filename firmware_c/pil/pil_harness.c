@@ -21,6 +21,11 @@
  * answer's length in pil_uds_ret; the server's fault memory pil_uds_dem (dem_init on no image at
  * pil_uds_init), pil_uds_report() reports event pil_uds_event with status pil_uds_status and the
  * snapshot pil_uds_snap, pil_uds_nv_write() writes its image (clears dirty), pil_uds_poll() polls.
+ * pil_xtask_*() run the XCP slave on the ECU's app in the 1 ms task (hil/twin/xcp_task.py's order):
+ * pil_xtask_init() (the app on pil_state, the slave), pil_xtask_pre() before pil_step() (a pending
+ * live calibration to ecu_calibrate: its code in pil_xtask_ret, PIL_XTASK_NOTHING for none, the page in
+ * pil_xtask_page), pil_xtask_post() after it on the same pil_rx[] (the XCP commands, the 1 ms event
+ * at pil_xtask_timestamp, up to PIL_XTASK_TX_MAX frames into pil_xtask_tx[] / pil_xtask_n_tx).
  * pil_xapp_*() run the ECU's XCP app (xcp_app.h) on pil_xapp_ctx: init on pil_state, ECU_CAL and the
  * working page pil_cal_work; read pil_xapp_n bytes at pil_xapp_addr (extension pil_xapp_ext) into
  * pil_xapp_buf, write them from it; set/get/copy a calibration page (pil_xapp_args[]); GET_ID of type
@@ -80,6 +85,9 @@ void pil_xapp_set_cal_page(void);
 void pil_xapp_get_cal_page(void);
 void pil_xapp_copy_cal_page(void);
 void pil_xapp_get_id(void);
+void pil_xtask_init(void);
+void pil_xtask_pre(void);
+void pil_xtask_post(void);
 void pil_diag_init(void);
 void pil_diag_step(void);
 void pil_diag_nv_image(void);
@@ -141,6 +149,14 @@ uint32_t pil_xapp_n;
 uint8_t pil_xapp_buf[PIL_XCP_BUF_MAX];
 uint8_t pil_xapp_args[4];
 int32_t pil_xapp_ret;
+#define PIL_XTASK_TX_MAX 8u     /* the frames the XCP task hands out per run (hil/twin/xcp_task.py) */
+#define PIL_XTASK_NOTHING 1     /* pil_xtask_pre: no calibration was pending */
+xcp_slave_t pil_xtask_slave;
+can_frame_t pil_xtask_tx[PIL_XTASK_TX_MAX];
+uint32_t pil_xtask_n_tx;
+uint32_t pil_xtask_timestamp;
+uint8_t pil_xtask_page;
+int32_t pil_xtask_ret;
 #define PIL_DIAG_IMAGE_MAX (DEM_NV_IMAGE_SIZE + 8u) /* room for an image of a wrong length */
 diag_state_t pil_diag;
 uint8_t pil_diag_image[PIL_DIAG_IMAGE_MAX];
@@ -373,4 +389,61 @@ void Reset_Handler(void)
     pil_reset();
     for (;;) {
     }
+}
+
+static void pil_xtask_table(xcp_app_t *table)
+{
+    table->ctx = &pil_xapp_ctx; /* assigned, not initialised: no .rodata template */
+    table->read = xcp_app_read;
+    table->write = xcp_app_write;
+    table->set_cal_page = xcp_app_set_cal_page;
+    table->get_cal_page = xcp_app_get_cal_page;
+    table->copy_cal_page = xcp_app_copy_cal_page;
+    table->get_id = xcp_app_get_id;
+}
+
+void pil_xtask_init(void)
+{
+    xcp_config_t cfg;
+    cfg.cal_segments = (uint8_t)XCP_CAL_NUM_SEGMENTS;
+    xcp_app_init(&pil_xapp_ctx, &pil_state, &ECU_CAL, &pil_cal_work);
+    pil_xtask_ret = xcp_init(&pil_xtask_slave, &cfg);
+}
+
+void pil_xtask_pre(void)
+{
+    const ecu_cal_t *cal = xcp_app_take_calibration(&pil_xapp_ctx);
+    pil_xtask_ret = PIL_XTASK_NOTHING;
+    if (cal != NULL) {
+        pil_xtask_page = pil_xapp_ctx.ecu_page;
+        pil_xtask_ret = (int32_t)ecu_calibrate(&pil_state, cal);
+        if (pil_xtask_ret != (int32_t)FW_OK) {
+            xcp_app_calibration_refused(&pil_xapp_ctx);
+        }
+    }
+}
+
+void pil_xtask_post(void)
+{
+    xcp_app_t table;
+    uint32_t i;
+    uint32_t n = 0u;
+    const uint32_t n_rx = (pil_n_rx > PIL_RX_MAX) ? PIL_RX_MAX : pil_n_rx;
+    pil_xtask_table(&table);
+    for (i = 0u; i < n_rx; i++) {
+        if (pil_rx[i].can_id == XCP_CMD_FRAME_ID) {
+            (void)xcp_rx_frame(&pil_xtask_slave, &table, pil_rx[i].data, pil_rx[i].len);
+        }
+    }
+    xcp_event(&pil_xtask_slave, &table, (uint16_t)XCP_EVENT_1MS, pil_xtask_timestamp);
+    while (n < PIL_XTASK_TX_MAX) {
+        const uint32_t len = xcp_tx_frame(&pil_xtask_slave, pil_xtask_tx[n].data);
+        if (len == 0u) {
+            break;
+        }
+        pil_xtask_tx[n].can_id = XCP_RES_FRAME_ID;
+        pil_xtask_tx[n].len = (uint8_t)len;
+        n++;
+    }
+    pil_xtask_n_tx = n;
 }

@@ -8,7 +8,7 @@ and the diagnostic task that runs after each ``ecu_step`` (``firmware_py/diag.py
 ``diag_init(image) -> (diag, nv_result)``, ``diag_step(diag, state, rx_frames) -> tx_frames``,
 ``diag_nv_image(diag) -> bytes | None`` (the fault memory's image when it changed, which clears
 the change) and ``diag_reset_request(diag) -> UDS_RESET_*``; and ``xcp_open(state)``, the XCP
-task on the state (:mod:`hil.twin.xcp_task`; ``pil``: :class:`FirmwareError`, none yet).
+task on the state (:mod:`hil.twin.xcp_task`).
 The state has the field names of ``firmware_py.ecu.EcuState`` in every backend (a ctypes
 ``ecu_state_t`` for the C ones), so the node reads its state and counters the same way.
 
@@ -142,12 +142,12 @@ class _CFirmware:
         return self.twin.diag_reset_request(diag)
 
     def xcp_open(self, state):
-        """The XCP task on ``state`` (the host library's); the Cortex-M4 image has none yet."""
+        """The XCP task on ``state``: the host library's, or the emulated Cortex-M4's."""
         from hil.twin.pil import PilTwin
-        from hil.twin.xcp_task import CXcpTask
+        from hil.twin.xcp_task import CXcpTask, PilXcpTask
 
         if isinstance(self.twin, PilTwin):
-            raise FirmwareError("pil firmware: no XCP task on the emulated Cortex-M4 yet")
+            return PilXcpTask(self.twin)
         return CXcpTask(self.twin, state)
 
     def close(self) -> None:

@@ -15,13 +15,15 @@ The order of one task run (the port's main loop does the same with ``firmware_c/
 
 :class:`PyXcpTask` runs ``firmware_py/xcp.py`` on :class:`~hil.twin.xcp_memory.PyXcpApp` (the
 Python firmware's memory image); :class:`CXcpTask` the host library's ``xcp.c`` on its
-``xcp_app.c``. Both have the same interface and, on the same commands and states, send the same
-frames (``tests/test_xcp_node.py``). The Cortex-M4 image in the emulator has no XCP task yet.
+``xcp_app.c``; :class:`PilXcpTask` the same C on the emulated Cortex-M4 (the harness's
+``pil_xtask_*``, on the target's ``pil_state`` and working page). All three have the same
+interface and, on the same commands and states, answer alike (``tests/test_xcp_node.py``).
 """
 
 from __future__ import annotations
 
 import ctypes
+import struct
 
 from firmware_py import xcp as x
 from firmware_py.ecu import ecu_calibrate
@@ -119,3 +121,41 @@ class CXcpTask:
                 break
             tx.append((XCP_RES_FRAME_ID, bytes(self._out[:n])))
         return tx
+
+
+#: ``pil_xtask_pre``'s code when no calibration was pending.
+PIL_XTASK_NOTHING = 1
+
+
+class PilXcpTask:
+    """The XCP task of the emulated Cortex-M4 (:class:`~hil.twin.pil.PilTwin` after its
+    ``ecu_init``): the harness's ``pil_xtask_*`` run the C slave and app on the target's state."""
+
+    def __init__(self, target) -> None:
+        self.target = target
+        target._run("pil_xtask_init")
+        if target._read_i32("pil_xtask_ret") != x.XCP_OK:
+            raise RuntimeError("xcp_init refused the configuration on the target")
+
+    def before_step(self, state) -> tuple[str, int] | None:
+        self.target._run("pil_xtask_pre")
+        rc = self.target._read_i32("pil_xtask_ret")
+        if rc == PIL_XTASK_NOTHING:
+            return None
+        return PAGE_NAMES[self.target._read("pil_xtask_page", 1)[0]], rc
+
+    def after_step(self, state, rx_frames, timestamp: int) -> list:
+        from hil.twin.build import CanFrame, frames_from_c
+
+        target = self.target
+        frames = [(can_id, bytes(data)) for can_id, data in rx_frames]
+        if frames != target._rx:  # ecu_step left the run's frames in pil_rx[]
+            target._write_rx(frames)
+        target._write_u32("pil_xtask_timestamp", timestamp & 0xFFFFFFFF)
+        target._run("pil_xtask_post")
+        n_tx = struct.unpack("<I", target._read("pil_xtask_n_tx", 4))[0]
+        size = ctypes.sizeof(CanFrame)
+        tx = (CanFrame * XCP_TX_MAX_FRAMES).from_buffer_copy(
+            target._read("pil_xtask_tx", XCP_TX_MAX_FRAMES * size)
+        )
+        return frames_from_c(tx, n_tx)
