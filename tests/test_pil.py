@@ -138,3 +138,35 @@ def test_edge_case_calls_and_reset(elf):
         target.ecu_step(state, [(0x100, bytes(32))] * (target.rx_max + 1))
     with pytest.raises(pil.PilError, match="cannot call"):
         target.call("ecu_step")
+
+
+#: Instructions ``ecu_step`` may spend on one frame of another task's identifier (its receive loop
+#: compares the identifier with the sensor frame's and PLANT_STATUS's, and the chassis receiver
+#: with its three): the control step's cost with diagnostic and XCP traffic on the bus.
+FOREIGN_FRAME_INSTRUCTIONS_MAX = 60
+
+
+@pytest.mark.xdist_group("m4_runs")
+def test_diagnostic_and_xcp_frames_cost_the_control_step_only_their_receive_loop(elf):
+    """The same 300 golden ticks with and without a UDS request and an XCP command in every
+    tick's frames: the commands are the same, and ecu_step's instructions differ by at most the
+    receive loop's per-frame cost (the diagnostic and XCP tasks run apart, after it)."""
+    from firmware_py.messages import DIAG_REQ_PHYS_FRAME_ID, XCP_CMD_FRAME_ID
+    from hil.port import footprint, vectors
+
+    rows = vectors.read_csv(footprint.GOLDEN_TICKS_CSV)[:300]
+    extra = [
+        (DIAG_REQ_PHYS_FRAME_ID, bytes([0x03, 0x22, 0x01, 0x01]) + b"\xcc" * 4),
+        (XCP_CMD_FRAME_ID, b"\xfd\x00"),
+    ]
+    counts = {}
+    for name, added in (("plain", []), ("busy", extra)):
+        target = pil.PilTwin(elf, count_instructions=True)
+        state = target.ecu_init()
+        for row in rows:
+            tx = target.ecu_step(state, vectors.parse_frames(row["rx"]) + added)
+            assert vectors.format_frames(tx) == row["tx"], (name, row["tick"])
+        counts[name] = target.step_instructions
+    deltas = [b - a for a, b in zip(counts["plain"], counts["busy"], strict=True)]
+    print(f"\necu_step with 2 foreign frames a tick: +{min(deltas)}..+{max(deltas)} instructions")
+    assert all(0 < d <= len(extra) * FOREIGN_FRAME_INSTRUCTIONS_MAX for d in deltas)
