@@ -159,3 +159,14 @@ def test_the_damper_named_in_the_currents_paragraph_is_the_runs(paper_summary):
         block["damper"]["design"] = "vehicle"
     (para,) = explain.currents_and_forces(s)
     assert "our `vehicle` damper is another design than the paper's" in para
+
+
+def test_a_document_depends_on_the_firmware_modules_its_runs_import_and_on_the_calibrations():
+    """The generated documents' digests take the firmware modules their code imports (and the
+    committed calibrations, loaded by name), not the diagnostic task or XCP."""
+    from hil.analysis import manoeuvre_results, sensing_results
+
+    for module in (sensing_results, manoeuvre_results):
+        firmware = {m for m in module.INPUTS if m.startswith("firmware_py")}
+        assert {"firmware_py.ecu", "firmware_py.calibration", "firmware_py.calibration_vehicle"} <= firmware
+        assert not firmware & {"firmware_py.diag", "firmware_py.xcp", "firmware_py.uds", "firmware_py.dem"}

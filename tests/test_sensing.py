@@ -156,7 +156,17 @@ def test_the_ecu_node_takes_the_sensing():
     args = ecu_node.build_parser().parse_args(["--sensing", "production"])
     assert args.sensing == "production"
     assert ecu_node.build_parser().parse_args([]).sensing == "ideal"
-    assert ecu_node.firmware_ids("production") == {PLANT_CHASSIS_SENSORS_FRAME_ID, 0x201, 0x180, 0x181, 0x182}
+    # the sensor frame, PLANT_STATUS, the chassis bus; the diagnostic requests and XCP's commands
+    assert ecu_node.firmware_ids("production") == {
+        PLANT_CHASSIS_SENSORS_FRAME_ID,
+        0x201,
+        0x180,
+        0x181,
+        0x182,
+        0x7DF,
+        0x7E0,
+        0x7F0,
+    }
     assert ecu_node.firmware_ids("ideal") == ecu_node.FIRMWARE_IDS
     with pytest.raises(SystemExit):
         ecu_node.build_parser().parse_args(["--sensing", "exact"])

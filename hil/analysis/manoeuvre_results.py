@@ -37,12 +37,12 @@ from firmware_py.body_control import BC_CAL_FIELDS
 from hil.analysis import thermal
 from hil.analysis.manoeuvre import PASSENGER_CAR_RANGES_DEG_PER_G, check_passive, manoeuvre_metrics
 from hil.analysis.ride import ride_metrics
-from hil.analysis.sources import sources_digest
+from hil.analysis.sources import imported_closure, sources_digest
 from hil.files import write_atomic, write_bytes_atomic
 from hil.sim.mil import run_driver, run_mil
 from hil.sim.runs import controller_for
 from hil.sim.sil import FirmwareController
-from hil.twin.calibration import block_with, load_calibration
+from hil.twin.calibration import CALIBRATIONS, block_with, load_calibration
 from plant import load_transfer, manoeuvre
 from plant.models import VEHICLE
 from plant.params import PAPER_PARAMS
@@ -88,8 +88,10 @@ FIRMWARE = "firmware"
 FIRMWARE_OFF = "firmware_bc_off"
 BC = " + body control"
 #: Packages and modules whose change makes the document stale (digest in its header).
-INPUTS = (
-    "firmware_py",
+#: The sources the document is computed by, but the firmware's: of it, the modules they import
+#: (:func:`~hil.analysis.sources.imported_closure`), so that a firmware module no run of the
+#: document uses (the diagnostic task, XCP) leaves it fresh.
+INPUTS_BESIDE_FIRMWARE = (
     "plant",
     "hil.sim",
     "hil.control",
@@ -100,6 +102,10 @@ INPUTS = (
     "hil.analysis.metrics",
     "hil.analysis.thermal",
     "hil.analysis.manoeuvre_results",
+)
+INPUTS = (
+    *INPUTS_BESIDE_FIRMWARE,
+    *imported_closure(INPUTS_BESIDE_FIRMWARE, roots=tuple(module for module, _ in CALIBRATIONS.values())),
 )
 FIGURES = ("manoeuvres_lane_change_roll.png", "manoeuvres_brake_pitch.png")
 COLUMNS = (

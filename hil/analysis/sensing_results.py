@@ -33,13 +33,14 @@ from pathlib import Path
 import numpy as np
 
 from hil.analysis.ride import ride_metrics
-from hil.analysis.sources import sources_digest
+from hil.analysis.sources import imported_closure, sources_digest
 from hil.files import write_atomic
 from hil.signals import PROBE_HZ, gain_phase, rms
 from hil.sim.estimated import EstimatedSensing
 from hil.sim.mil import run_mil
 from hil.sim.runs import controller_for
 from hil.sim.sil import FirmwareController
+from hil.twin.calibration import CALIBRATIONS
 from plant.params import GRAVITY_MPS2
 from plant.scenario import load_scenario, scenario_from_dict
 from plant.vehicle import Sensors
@@ -60,14 +61,20 @@ NPERSEG = 2048
 FS_HZ = 1000.0
 VELOCITY_LSB_MPS = 500e-6
 #: Packages and modules whose change makes the document stale (digest in its header).
-INPUTS = (
-    "firmware_py",
+#: The sources the document is computed by, but the firmware's: of it, the modules they import
+#: (:func:`~hil.analysis.sources.imported_closure`), so that a firmware module no run of the
+#: document uses (the diagnostic task, XCP) leaves it fresh.
+INPUTS_BESIDE_FIRMWARE = (
     "plant",
     "hil.sim",
     "hil.control",
     "hil.analysis.ride",
     "hil.analysis.sensing_results",
     "hil.signals",
+)
+INPUTS = (
+    *INPUTS_BESIDE_FIRMWARE,
+    *imported_closure(INPUTS_BESIDE_FIRMWARE, roots=tuple(module for module, _ in CALIBRATIONS.values())),
 )
 
 
