@@ -9,14 +9,12 @@ import json
 import os
 import subprocess
 import sys
-import threading
 import time
 import uuid
 from pathlib import Path
 
-import can
 import pytest
-from test_ecu import Plant, _corrupt_crc
+from ecu_rig import Rig
 
 from firmware_py import dem as dm
 from firmware_py.dids import DID_CURRENTS, DID_STATES
@@ -24,79 +22,10 @@ from firmware_py.messages import ECU_STATE_RUN
 from hil.diag import client as dc
 from hil.diag.dtc import dtc_text
 from hil.errors import InputFileError
-from hil.nodes.ecu_node import EcuNode, nv_start_image
+from hil.nodes.ecu_node import nv_start_image
 
 TIMEOUT_DTC = dm.dem_dtc_of_event(dm.DEM_EVENT_SENSOR_TIMEOUT)
 ROOT = Path(__file__).resolve().parents[1]
-
-
-class Rig:
-    """An ECU node (Python firmware, realtime) in a thread on a python-can virtual bus, a plant
-    thread sending PLANT_SENSORS every millisecond (``gap`` pauses it), and a tester's bus."""
-
-    def __init__(
-        self,
-        nv_path=None,
-        nv_image=None,
-        interface: str = "virtual",
-        firmware=None,
-        period_s: float = 0.001,
-        mode: str = "realtime",
-    ) -> None:
-        self.interface = interface
-        self.period_s = period_s
-        self.corrupt = threading.Event()  # the plant's sensor frames sent with a wrong CRC
-        self.channel = f"d{uuid.uuid4().hex[:12]}"
-        self.node = EcuNode(self._bus(), mode, firmware, nv_path=nv_path, nv_image=nv_image)
-        self.stop = threading.Event()
-        self.pause = threading.Event()
-        self.threads = [threading.Thread(target=self.node.run), threading.Thread(target=self._plant)]
-        self.tester = self._bus()
-
-    def _bus(self):
-        if self.interface == "udsbus":
-            return can.Bus(interface="udsbus", channel=self.channel, fd=True)
-        return can.Bus(interface="virtual", channel=self.channel, receive_own_messages=False, fd=True)
-
-    def _plant(self) -> None:
-        bus, plant = self._bus(), Plant()
-        nxt = time.monotonic()
-        while not self.stop.is_set():
-            if not self.pause.is_set():
-                can_id, data = plant.sensors()
-                if self.corrupt.is_set():
-                    can_id, data = _corrupt_crc((can_id, data))
-                bus.send(can.Message(arbitration_id=can_id, data=data, is_fd=True, is_extended_id=False))
-            nxt += self.period_s
-            time.sleep(max(0.0, nxt - time.monotonic()))
-        bus.shutdown()
-
-    def __enter__(self):
-        for t in self.threads:
-            t.start()
-        deadline = time.monotonic() + 10
-        while self.node.state.state != ECU_STATE_RUN:
-            assert time.monotonic() < deadline, "the ECU did not reach RUN"
-            time.sleep(0.01)
-        return self
-
-    def gap(self, ticks: int) -> None:
-        """Stop the sensor frames for about ``ticks`` periods (well past the timeout), then resume."""
-        self.pause.set()
-        time.sleep(ticks * 0.001)
-        self.pause.clear()
-        deadline = time.monotonic() + 10
-        while self.node.state.state != ECU_STATE_RUN:
-            assert time.monotonic() < deadline, "the ECU did not return to RUN"
-            time.sleep(0.01)
-
-    def __exit__(self, *exc):
-        self.stop.set()
-        self.node.stop_requested = True
-        for t in self.threads:
-            t.join()
-        self.node.bus.shutdown()
-        self.tester.shutdown()
 
 
 def confirmed(c) -> list[int]:

@@ -6,18 +6,14 @@ reference page; each change in the node's events and counters."""
 from __future__ import annotations
 
 import json
-import logging
 import struct
-import threading
-import time
-import uuid
 
-import can
 import pytest
+from ecu_rig import Rig
 from pyxcp.config import create_application_from_config
-from pyxcp.daq_stim import DaqList, DaqOnlinePolicy
+from pyxcp.daq_stim import DaqList
 from pyxcp.master import Master
-from test_ecu import Plant
+from test_xcp_pyxcp import Records
 
 from firmware_py import xcp as x
 from firmware_py.calibration import ECU_CAL
@@ -30,7 +26,6 @@ from firmware_py.xcp_map import (
     XCP_CAL_PAGE_WORKING,
     XCP_CAL_SEGMENT,
 )
-from hil.nodes.ecu_node import EcuNode
 from hil.twin.backends import open_firmware
 from hil.twin.calibration import load_calibration
 from hil.twin.xcp_memory import fields
@@ -44,72 +39,6 @@ def offset(c_name: str, field: str) -> int:
     return next(f.offset for f in fields(c_name) if f.name == field)
 
 
-class Records(DaqOnlinePolicy):
-    def __init__(self, daq_lists) -> None:
-        super().__init__(daq_lists, logger=logging.getLogger("test_xcp_node"))
-        self.pid_off = False
-        self.records = []
-        self.lock = threading.Lock()
-
-    def initialize(self):
-        pass
-
-    def finalize(self):
-        pass
-
-    def on_daq_list(self, daq_list, timestamp0, timestamp1, payload):
-        with self.lock:
-            self.records.append(list(payload))
-
-
-class Rig:
-    """The ECU node (lockstep: a task run per sensor frame, whatever the firmware's pace) in a
-    thread, a plant thread sending constant velocities every ``period_s``."""
-
-    def __init__(self, firmware, events, period_s: float = 0.001) -> None:
-        self.period_s = period_s
-        self.channel = f"xcp-{uuid.uuid4().hex}"
-        self.node = EcuNode(self._bus(), "lockstep", firmware)
-        self.node.events_file = events
-        self.stop = threading.Event()
-        self.threads = [threading.Thread(target=self.node.run), threading.Thread(target=self._plant)]
-
-    def _bus(self):
-        return can.Bus(interface="virtual", channel=self.channel, receive_own_messages=False, fd=True)
-
-    def _plant(self) -> None:
-        bus, plant = self._bus(), Plant()
-        nxt = time.monotonic()
-        while not self.stop.is_set():
-            can_id, data = plant.sensors(BODY, WHEEL)
-            bus.send(can.Message(arbitration_id=can_id, data=data, is_fd=True, is_extended_id=False))
-            nxt += self.period_s
-            time.sleep(max(0.0, nxt - time.monotonic()))
-        bus.shutdown()
-
-    def __enter__(self):
-        for t in self.threads:
-            t.start()
-        deadline = time.monotonic() + 10
-        while self.node.state.state != ECU_STATE_RUN:
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
-        return self
-
-    def __exit__(self, *exc):
-        self.stop.set()
-        self.node.stop_requested = True
-        for t in self.threads:
-            t.join()
-        self.node.bus.shutdown()
-
-    def wait(self, condition, what: str) -> None:
-        deadline = time.monotonic() + 10
-        while not condition():
-            assert time.monotonic() < deadline, what
-            time.sleep(0.005)
-
-
 @pytest.mark.parametrize("kind", ["python", "c", "pil"])
 def test_pyxcp_measures_and_calibrates_the_running_ecu(kind, c_build_dir, tmp_path):
     firmware = open_firmware(kind, load_calibration("paper"), c_build_dir)
@@ -119,7 +48,9 @@ def test_pyxcp_measures_and_calibrates_the_running_ecu(kind, c_build_dir, tmp_pa
     state_addr = ECU_STATE_ADDR + offset("ecu_state_t", "state")
     # the emulated Cortex-M4 takes most of a millisecond a task run: its plant sends every 3 ms,
     # so the node's receive queue never overflows (it would drop the master's commands)
-    with Rig(firmware, events, 0.003 if kind == "pil" else 0.001) as rig:
+    rig = Rig(firmware, "lockstep", 0.003 if kind == "pil" else 0.001, body=BODY, wheel=WHEEL)
+    rig.node.events_file = events
+    with rig:
         config = create_application_from_config(
             {
                 "Transport": {
@@ -148,7 +79,7 @@ def test_pyxcp_measures_and_calibrates_the_running_ecu(kind, c_build_dir, tmp_pa
                 prescaler=1,
             )
         ]
-        policy = Records(daq)
+        policy = Records(daq)  # test_xcp_pyxcp's: every record pyxcp decodes
         bus = rig._bus()
         node = rig.node
         try:
@@ -185,9 +116,8 @@ def test_pyxcp_measures_and_calibrates_the_running_ecu(kind, c_build_dir, tmp_pa
                 rig.wait(lambda: len(policy.records) >= 50, "50 DAQ records")
                 policy.stop()
                 now = list(node.state.current_ma)
-                assert all(r == [now[0], now[3], ECU_STATE_RUN] for r in policy.records[-10:]), (
-                    policy.records[-3:]
-                )
+                last = [values for _daq, _ts, values in policy.records[-10:]]
+                assert all(r == [now[0], now[3], ECU_STATE_RUN] for r in last), last
                 master.setCalPage(BOTH, XCP_CAL_SEGMENT, XCP_CAL_PAGE_REFERENCE)
                 rig.wait(lambda: node.xcp_calibrations == 3, "back to the reference page")
                 assert node.state.skyhook.gain_abs_mn_per_lsb == ECU_CAL.skyhook_gain_abs_mn_per_lsb
