@@ -291,3 +291,37 @@ def test_udsoncan_reads_live_data_and_a_confirmed_dtc_from_each_form_of_the_ecu(
         snap = c.get_dtc_snapshot_by_dtc_number(crc_dtc, record_number=0x01).service_data.dtcs[0]
         assert 0 < snap.snapshots[0].data["tick"] <= rig.node.diag.tick
     assert rig.node.counters()["ecu"] == kind
+
+
+def test_a_full_disk_is_counted_and_said_and_the_ecu_goes_on(tmp_path, monkeypatch, capsys):
+    """The image's file cannot be written (ENOSPC): the node says it once, counts every failed
+    write, keeps the image in memory (a diagnostic reset still finds it) and keeps running."""
+    import errno
+
+    from hil.nodes import ecu_node
+
+    def full(path, image):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(ecu_node, "write_image", full)
+    with Rig(nv_path=tmp_path / "nv.bin") as rig, dc.client(rig.tester) as c:
+        rig.gap(50)
+        assert confirmed(c) == [TIMEOUT_DTC]
+        c.ecu_reset(0x01)
+        rig.wait(lambda: rig.node.diag_resets == 1, "the reset")
+        assert confirmed(c) == [TIMEOUT_DTC]  # from the image kept in memory
+    counters = rig.node.counters()
+    assert counters["nv_write_errors"] >= 1 and counters["nv_writes"] == 0
+    err = capsys.readouterr().err
+    assert err.count("cannot write") == 1 and "No space left on device" in err
+    assert not (tmp_path / "nv.bin").exists()
+
+
+def test_failed_image_writes_are_a_reason_of_the_verdict():
+    from hil.analysis.validity import nv_write_reasons
+
+    assert nv_write_reasons([{"nv_write_errors": 0}, {}], "ecu_nv.bin") == []
+    assert nv_write_reasons([{"nv_write_errors": 2}, {"nv_write_errors": 1}], "ecu_nv.bin") == [
+        "the ECU could not write its fault memory's image 3 times (ecu_nv.bin): a restarted ECU would "
+        "not find what it stored"
+    ]

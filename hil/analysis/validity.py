@@ -483,6 +483,17 @@ def calibration_live_reasons(taken: list[tuple[int, str, int]]) -> list[str]:
     return [f"the ECU was calibrated live over XCP at task run {runs}: the run's numbers mix calibrations"]
 
 
+def nv_write_reasons(ecu_runs: list[dict], name: str) -> list[str]:
+    """Writes of the fault memory's image that failed (``nv_write_errors`` of ``ecu_stats.json``)."""
+    failed = sum(int(e.get("nv_write_errors", 0)) for e in ecu_runs)
+    if not failed:
+        return []
+    return [
+        f"the ECU could not write its fault memory's image {failed} times ({name}): a restarted ECU "
+        "would not find what it stored"
+    ]
+
+
 def reset_reasons(resets: list[int]) -> list[str]:
     """An ECU reset by a diagnostic request: its numbers after the reset are another power-up's."""
     if not resets:
@@ -553,7 +564,8 @@ def scenario_validity(
         reasons += log_reasons(inspection.report, inspection.frames, sent=sent, account=account)
         bus_counts = status_frame_counts(inspection.report)
     states = ecu_states(run.ecu_events)
-    checked.append("ECU resets by diagnostic requests, live calibrations over XCP")
+    checked.append("ECU resets by diagnostic requests, live calibrations over XCP, the fault memory's writes")
+    reasons += nv_write_reasons(ecu_runs, run.files.ecu_nv.name)
     reasons += reset_reasons(ecu_resets(run.ecu_events))
     reasons += calibration_live_reasons(live_calibrations(run.ecu_events))
     reasons += node_reasons(plant, ecu_runs, states, account=account, bus_counts=bus_counts)

@@ -160,6 +160,7 @@ class EcuNode:
         self.nv_image = nv_image
         self.diag, self.nv_result = firmware.diag_init(nv_image)
         self.nv_writes = 0  # images written (to the file, or kept)
+        self.nv_write_errors = 0  # images the file could not take (a full disk); kept in memory
         self.diag_resets = 0  # ECU resets a diagnostic request asked for
         self.xcp_calibrations = 0  # live calibrations the XCP master made (ecu_calibrate took them)
         self.xcp_refused = 0  # and those ecu_calibrate refused
@@ -257,7 +258,14 @@ class EcuNode:
             return
         self.nv_image = image
         if self.nv_path is not None:
-            write_image(self.nv_path, image)
+            try:
+                write_image(self.nv_path, image)
+            except OSError as exc:  # a full disk: the ECU goes on, its NVM write failed, and says so
+                if self.nv_write_errors == 0:
+                    why = exc.strerror or exc
+                    print(f"ecu: error: --nv: cannot write {self.nv_path}: {why}", file=sys.stderr)
+                self.nv_write_errors += 1
+                return
         self.nv_writes += 1
 
     def _reset(self, kind: int) -> None:
@@ -347,6 +355,7 @@ class EcuNode:
             # resets asked for, responses ISO-TP refused, and the DTCs stored or failing at exit
             "nv_result": NV_RESULT_NAMES[self.nv_result],
             "nv_writes": self.nv_writes,
+            "nv_write_errors": self.nv_write_errors,
             "diag_resets": self.diag_resets,
             "diag_tx_refused": self.diag.tx_refused,
             "dtcs": reported_dtcs(self.diag.dem.status),
