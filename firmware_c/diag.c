@@ -137,25 +137,13 @@ static void diag_respond(diag_state_t *diag, uint32_t n)
 static uint32_t diag_functional_single_frame(diag_state_t *diag, const uint8_t *data, uint32_t dl)
 {
     uint32_t n;
-    uint32_t start;
+    uint32_t start = 0u;
     uint32_t i;
-    if (dl == 0u || !isotp_can_dl_ok(dl)) {
+    if (dl == 0u || !isotp_can_dl_ok(dl) || (data[0] >> 4) != ISOTP_PCI_SF) {
         return 0u;
     }
-    if (dl <= 8u) {
-        if ((data[0] >> 4) != 0u) {
-            return 0u;
-        }
-        n = (uint32_t)data[0] & 0x0Fu;
-        start = 1u;
-    } else {
-        if (data[0] != 0u) {
-            return 0u;
-        }
-        n = data[1];
-        start = 2u;
-    }
-    if (n == 0u || n > dl - start) {
+    n = isotp_sf_dl(data, dl, &start);
+    if (n == 0u) {
         return 0u;
     }
     for (i = 0u; i < n; i++) {

@@ -140,25 +140,34 @@ static uint32_t isotp_sf_max(uint32_t length)
     return length - 2u;
 }
 
-/** Python _rx_single. */
-static uint8_t isotp_rx_single(isotp_t *ep, const uint8_t *data, uint32_t length)
+uint32_t isotp_sf_dl(const uint8_t *data, uint32_t length, uint32_t *offset)
 {
     uint32_t sf_dl;
-    uint32_t offset;
-    uint32_t i;
-    uint8_t ind = 0u;
     if (length <= 8u) {
         sf_dl = (uint32_t)data[0] & 0x0Fu;
-        offset = 1u;
+        *offset = 1u;
         if (sf_dl == 0u || sf_dl > length - 1u) {
-            return 0u;
+            sf_dl = 0u;
         }
     } else {
         sf_dl = data[1];
-        offset = 2u;
+        *offset = 2u;
         if ((data[0] & 0x0Fu) != 0u || sf_dl == 0u || sf_dl > length - 2u) {
-            return 0u;
+            sf_dl = 0u;
         }
+    }
+    return sf_dl;
+}
+
+/** Python _rx_single. */
+static uint8_t isotp_rx_single(isotp_t *ep, const uint8_t *data, uint32_t length)
+{
+    uint32_t offset = 0u;
+    const uint32_t sf_dl = isotp_sf_dl(data, length, &offset);
+    uint32_t i;
+    uint8_t ind = 0u;
+    if (sf_dl == 0u) {
+        return 0u;
     }
     if (ep->rx_state != ISOTP_RX_IDLE) {
         ind = isotp_rx_abort(ep, N_UNEXP_PDU);

@@ -102,6 +102,13 @@ typedef struct {
 /** @brief A CAN FD data length: 0..8, 12, 16, 20, 24, 32, 48, 64. */
 bool isotp_can_dl_ok(uint32_t length);
 
+/**
+ * @brief SF_DL of a single frame of length bytes whose PCI type the caller checked, the payload's
+ *        offset in *offset (1, or 2 with the CAN FD escape); 0 for an invalid one (Python
+ *        isotp_sf_dl: the receive channel's and the functional requests' one rule).
+ */
+uint32_t isotp_sf_dl(const uint8_t *data, uint32_t length, uint32_t *offset);
+
 /** @brief The CAN_DL a frame of length bytes (1..64) is padded to: 8, or the next CAN FD length. */
 uint8_t isotp_padded_length(uint32_t length);
 

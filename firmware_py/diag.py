@@ -82,12 +82,14 @@ from firmware_py.estimator import EST_NUM_CHANNELS, est_control_mode
 from firmware_py.isotp import (
     ISOTP_IND_RX_OK,
     ISOTP_OK,
+    ISOTP_PCI_SF,
     Isotp,
     IsotpConfig,
     isotp_can_dl_ok,
     isotp_reset,
     isotp_rx_frame,
     isotp_send,
+    isotp_sf_dl,
     isotp_tick,
     isotp_tx_frame,
 )
@@ -240,19 +242,10 @@ def _functional_single_frame(diag: DiagState, data) -> int:
     """The payload's length of a functional single frame copied to ``func``; 0 for any other
     frame (ISO 15765-2: functional requests are single frames; CAN FD escape above 8 bytes)."""
     dl = len(data)
-    if dl == 0 or not isotp_can_dl_ok(dl):
+    if dl == 0 or not isotp_can_dl_ok(dl) or (data[0] >> 4) != ISOTP_PCI_SF:
         return 0
-    if dl <= 8:
-        if (data[0] >> 4) != 0:
-            return 0
-        n = data[0] & 0x0F
-        start = 1
-    else:
-        if data[0] != 0:
-            return 0
-        n = data[1]
-        start = 2
-    if n == 0 or n > dl - start:
+    n, start = isotp_sf_dl(data, dl)
+    if n == 0:
         return 0
     i = 0
     while i < n:

@@ -314,18 +314,30 @@ def _sf_max(length: int) -> int:
     return length - 2
 
 
-def _rx_single(ep: Isotp, data, length: int) -> int:
-    """A single frame; the caller checked the PCI type. Returns the indications."""
+def isotp_sf_dl(data, length: int) -> tuple[int, int]:
+    """``(SF_DL, offset of the payload)`` of a single frame of ``length`` bytes (a CAN FD length)
+    whose PCI type the caller checked: ``CAN_DL <= 8`` the low nibble of byte 0, 1..``CAN_DL - 1``;
+    above, the escape (byte 0 is 0x00) and byte 1, 1..``CAN_DL - 2``. SF_DL 0: not a valid single
+    frame. The receive channel's and the diagnostic task's functional requests' one rule.
+
+    Scaling and overflow: comparisons only.
+    """
     if length <= 8:
         sf_dl = data[0] & 0x0F
-        offset = 1
         if sf_dl == 0 or sf_dl > length - 1:
-            return 0
-    else:
-        sf_dl = data[1]
-        offset = 2
-        if (data[0] & 0x0F) != 0 or sf_dl == 0 or sf_dl > length - 2:
-            return 0
+            return 0, 1
+        return sf_dl, 1
+    sf_dl = data[1]
+    if (data[0] & 0x0F) != 0 or sf_dl == 0 or sf_dl > length - 2:
+        return 0, 2
+    return sf_dl, 2
+
+
+def _rx_single(ep: Isotp, data, length: int) -> int:
+    """A single frame; the caller checked the PCI type. Returns the indications."""
+    sf_dl, offset = isotp_sf_dl(data, length)
+    if sf_dl == 0:
+        return 0
     ind = 0
     if ep.rx_state != ISOTP_RX_IDLE:
         ind = _rx_abort(ep, N_UNEXP_PDU)

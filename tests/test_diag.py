@@ -187,3 +187,13 @@ def test_diag_state_declares_c_types():
     assert set(dg.DiagState.C_TYPES) == set(d.__slots__)
     for name in dg.DiagState.C_TYPES:
         getattr(d, name)
+
+
+def test_a_functional_single_frame_of_an_impossible_length_is_ignored():
+    e = running()
+    for frame in (
+        bytes([0x00]) + b"\xcc" * 7,
+        bytes([0x08, 0x3E]) + b"\xcc" * 6,
+        bytes([0x00, 0x00]) + b"\xcc" * 10,
+    ):
+        assert [d for i, d in e.tick([(DIAG_REQ_FUNC_FRAME_ID, frame)]) if i == DIAG_RESP_PHYS_FRAME_ID] == []

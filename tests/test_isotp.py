@@ -395,3 +395,20 @@ def test_reset_clears_both_channels():
     assert tp.isotp_reset(ep, tp.IsotpConfig(tx_dl=8)) == tp.ISOTP_OK
     assert ep.rx_state == ep.tx_state == 0 and ep.cfg.tx_dl == 8
     assert bytes(ep.rx_buf) == bytes(ep.tx_buf) == bytes(tp.ISOTP_BUF_SIZE)
+
+
+@pytest.mark.parametrize(
+    "frame",
+    [
+        bytes([0x00]) + b"\xcc" * 7,  # SF_DL 0
+        bytes([0x08]) + b"\xcc" * 7,  # SF_DL 8 in an 8-byte frame: one byte more than it holds
+        bytes([0x00, 0x00]) + b"\xcc" * 10,  # the CAN FD escape with SF_DL 0
+        bytes([0x00, 0x0B]) + b"\xcc" * 10,  # escape, SF_DL 11 in 12 bytes: one more than it holds
+        bytes([0x01, 0x05]) + b"\xcc" * 10,  # the escape's low nibble not 0
+    ],
+)
+def test_a_single_frame_of_an_impossible_length_is_ignored(frame):
+    ep = tp.Isotp()
+    assert tp.isotp_reset(ep, tp.IsotpConfig()) == tp.ISOTP_OK
+    assert tp.isotp_rx_frame(ep, frame) == 0 and ep.rx_len == 0
+    assert tp.isotp_sf_dl(frame, len(frame))[0] == 0
