@@ -21,6 +21,7 @@ import struct
 import pytest
 from test_ecu import Plant, _corrupt_crc
 from test_pil import STACK_BYTES_MAX
+from twins import load_twin
 
 from firmware_py import dem as dm
 from firmware_py import diag as dg
@@ -51,18 +52,7 @@ CHASSIS_IDS = (VEHICLE_DYNAMICS_FRAME_ID, STEERING_WHEEL_FRAME_ID, BRAKE_PEDAL_F
 
 
 def load(name: str, build_dir):
-    if name not in _LOADED:
-        reason = build_c.zig_missing_reason() or (pil.missing_reason() if name == "c-m4" else None)
-        if reason is not None:
-            pytest.fail(reason, pytrace=False)
-        try:
-            if name == "c-m4":
-                _LOADED[name] = pil.load_pil(build_dir)
-            else:
-                _LOADED[name] = build_c.load_host(build_dir, sanitize=name == "c-host-ubsan")
-        except (build_c.BuildError, pil.PilError) as exc:
-            pytest.fail(str(exc), pytrace=False)
-    return _LOADED[name]
+    return load_twin(name, build_dir, _LOADED)
 
 
 # --- the Python firmware behind the same interface as the twins ----------------------------

@@ -17,6 +17,7 @@ import random
 import re
 
 import pytest
+from twins import load_twin
 
 from firmware_py import dem as dm
 from firmware_py import dids as d
@@ -268,18 +269,7 @@ class PilServer:
 
 
 def load(name: str, build_dir):
-    if name not in _LOADED:
-        reason = build_c.zig_missing_reason() or (pil.missing_reason() if name == "c-m4" else None)
-        if reason is not None:
-            pytest.fail(reason, pytrace=False)
-        try:
-            if name == "c-m4":
-                _LOADED[name] = pil.load_pil(build_dir)
-            else:
-                _LOADED[name] = build_c.load_host(build_dir, sanitize=name == "c-host-ubsan")
-        except (build_c.BuildError, pil.PilError) as exc:
-            pytest.fail(str(exc), pytrace=False)
-    return _LOADED[name]
+    return load_twin(name, build_dir, _LOADED)
 
 
 SIDS = (0x10, 0x11, 0x22, 0x27, 0x2E, 0x31, 0x3E, 0x85, 0x19, 0x19, 0x14)

@@ -18,6 +18,7 @@ import re
 import struct
 
 import pytest
+from twins import load_twin
 from xcp_app import CAL_BASE, CAL_SIZE, ID_ADDR, RAM_BASE, RAM_SIZE, AppState, HostSlave, PySlave, flat_state
 
 from firmware_py import xcp as x
@@ -108,18 +109,7 @@ class PilSlave:
 
 
 def load(name: str, build_dir):
-    if name not in _LOADED:
-        reason = build_c.zig_missing_reason() or (pil.missing_reason() if name == "c-m4" else None)
-        if reason is not None:
-            pytest.fail(reason, pytrace=False)
-        try:
-            if name == "c-m4":
-                _LOADED[name] = pil.load_pil(build_dir)
-            else:
-                _LOADED[name] = build_c.load_host(build_dir, sanitize=name == "c-host-ubsan")
-        except (build_c.BuildError, pil.PilError) as exc:
-            pytest.fail(str(exc), pytrace=False)
-    return _LOADED[name]
+    return load_twin(name, build_dir, _LOADED)
 
 
 COMMANDS = sorted(v for n, v in vars(x).items() if n.startswith("XCP_CC_"))
