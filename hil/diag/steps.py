@@ -210,34 +210,27 @@ class ScriptedTester(threading.Thread):
             passed = answer is None
         else:
             passed = answer is not None and answer.startswith(step.expect)
-        return {
-            "at_s": step.at_s,
-            "request": hex_text(step.request),
-            "functional": step.functional,
-            "expect": None if step.expect is None else hex_text(step.expect),
-            "sent_s": sent_s,
-            "answer": None if answer is None else hex_text(answer),
-            "answered_s": answered_s,
-            "passed": passed,
-        }
+        return _result(step, sent_s, answer, answered_s, passed)
 
     def results(self) -> list[dict]:
         """One result per step, in order; the steps not reached fail with ``answer`` None."""
         done = list(self._results)
-        for step in self.steps[len(done) :]:
-            done.append(
-                {
-                    "at_s": step.at_s,
-                    "request": hex_text(step.request),
-                    "functional": step.functional,
-                    "expect": None if step.expect is None else hex_text(step.expect),
-                    "sent_s": None,
-                    "answer": None,
-                    "answered_s": None,
-                    "passed": False,
-                }
-            )
+        done += [_result(step, None, None, None, False) for step in self.steps[len(done) :]]
         return done
+
+
+def _result(step: DiagStep, sent_s, answer: bytes | None, answered_s, passed: bool) -> dict:
+    """A step's result as the summary holds it (times in run seconds, bytes in hexadecimal)."""
+    return {
+        "at_s": step.at_s,
+        "request": hex_text(step.request),
+        "functional": step.functional,
+        "expect": None if step.expect is None else hex_text(step.expect),
+        "sent_s": sent_s,
+        "answer": None if answer is None else hex_text(answer),
+        "answered_s": answered_s,
+        "passed": passed,
+    }
 
 
 def step_failures(results: list[dict]) -> list[str]:
