@@ -134,7 +134,7 @@ def test_pyxcp_measures_and_calibrates_the_running_ecu(kind, c_build_dir, tmp_pa
 
 
 def test_a_run_calibrated_live_is_said_so_by_the_verdict(tmp_path):
-    from hil.analysis.validity import calibration_live_reasons, live_calibrations
+    from hil.analysis.validity import calibration_live_reasons, ecu_events, live_calibrations
 
     events = tmp_path / "ecu_events.jsonl"
     events.write_text(
@@ -149,7 +149,7 @@ def test_a_run_calibrated_live_is_said_so_by_the_verdict(tmp_path):
         )
         + "\n"
     )
-    taken = live_calibrations([events])
+    taken = live_calibrations(ecu_events([events]))
     assert taken == [(120, "working", 0), (300, "working", -3), (450, "reference", 0)]
     assert calibration_live_reasons(taken) == [
         "the ECU was calibrated live over XCP at task run 120 (working page), 450 (reference page): "

@@ -454,24 +454,24 @@ def non_finite_reasons(trace: np.ndarray, label: str) -> list[str]:
     return [f"the {label} state went non-finite at tick {tick}: {shown}"]
 
 
-def ecu_states(events_paths) -> list[int]:
-    """Every ECU state recorded in the nodes' event files (``ecu_events*.jsonl``)."""
-    return [int(ev["state"]) for path in events_paths for ev in read_jsonl(path) if "state" in ev]
+def ecu_events(events_paths) -> list[dict]:
+    """Every event of the nodes' event files (``ecu_events*.jsonl``), in their order, read once."""
+    return [ev for path in events_paths for ev in read_jsonl(path)]
 
 
-def ecu_resets(events_paths) -> list[int]:
+def ecu_states(events: list[dict]) -> list[int]:
+    """Every ECU state recorded in the events (:func:`ecu_events`)."""
+    return [int(ev["state"]) for ev in events if "state" in ev]
+
+
+def ecu_resets(events: list[dict]) -> list[int]:
     """The task runs at which a diagnostic request reset the ECU (``ecu_reset`` in its events)."""
-    return [int(ev["run"]) for path in events_paths for ev in read_jsonl(path) if "ecu_reset" in ev]
+    return [int(ev["run"]) for ev in events if "ecu_reset" in ev]
 
 
-def live_calibrations(events_paths) -> list[tuple[int, str, int]]:
+def live_calibrations(events: list[dict]) -> list[tuple[int, str, int]]:
     """``(task run, page, ecu_calibrate's code)`` of every live calibration over XCP in the events."""
-    return [
-        (int(ev["run"]), str(ev["calibration"]), int(ev["rc"]))
-        for path in events_paths
-        for ev in read_jsonl(path)
-        if "calibration" in ev
-    ]
+    return [(int(ev["run"]), str(ev["calibration"]), int(ev["rc"])) for ev in events if "calibration" in ev]
 
 
 def calibration_live_reasons(taken: list[tuple[int, str, int]]) -> list[str]:
@@ -563,11 +563,12 @@ def scenario_validity(
     else:
         reasons += log_reasons(inspection.report, inspection.frames, sent=sent, account=account)
         bus_counts = status_frame_counts(inspection.report)
-    states = ecu_states(run.ecu_events)
+    events = ecu_events(run.ecu_events)
+    states = ecu_states(events)
     checked.append("ECU resets by diagnostic requests, live calibrations over XCP, the fault memory's writes")
     reasons += nv_write_reasons(ecu_runs, run.files.ecu_nv.name)
-    reasons += reset_reasons(ecu_resets(run.ecu_events))
-    reasons += calibration_live_reasons(live_calibrations(run.ecu_events))
+    reasons += reset_reasons(ecu_resets(events))
+    reasons += calibration_live_reasons(live_calibrations(events))
     reasons += node_reasons(plant, ecu_runs, states, account=account, bus_counts=bus_counts)
     checked.append("the plant's damper and the ECU's calibration against the run's model")
     reasons += calibration_reasons(ecu_runs, semi.model, plant.get("damper"))
