@@ -623,11 +623,23 @@ def _derivatives(t, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind
     dx[9] = m_pitch / p[_P_IYY]  # eq 23
 
 
+#: The right-hand side once more, to be inlined where it is evaluated in a loop: a call passes
+#: ten arrays field by field, which costs more than the arithmetic of a corner (the paper path's
+#: kernel is about twice as fast inlined; docs/benchmarks.md, "The right-hand side inlined into
+#: the plant's RK4 loop"). The same Python function, so the same source, globals and arithmetic.
+_derivatives_inline = numba.njit(inline="always", error_model="numpy")(_derivatives.py_func)
+
+
 @cached_kernel(inline="always", error_model="numpy")
 def _advance_into(
     x, t0, period, n_sub, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, dx, buf, aux
 ):
-    """:func:`_advance` on scratch rows ``buf`` (5, n) and ``aux`` (4, ``_A_LEN``) the caller owns."""
+    """:func:`_advance` on scratch rows ``buf`` (5, n) and ``aux`` (4, ``_A_LEN``) the caller owns.
+
+    RK4: the ``4 n_sub`` stage evaluations and the one at the period's end are one loop around
+    one inlined :func:`_derivatives` (one copy of it in the machine code, not five), each
+    evaluation's time, input row, output row and road bias chosen by its stage.
+    """
     n = x.shape[0]
     h = period / n_sub
     tol = EDGE_TOLERANCE_M
@@ -636,22 +648,37 @@ def _advance_into(
     k3 = buf[2]
     k4 = buf[3]
     xt = buf[4]
-    for s in range(n_sub):
-        t = t0 + s * h
-        _derivatives(t, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k1, aux, tol)
-        for j in range(n):
-            xt[j] = x[j] + 0.5 * h * k1[j]
-        _derivatives(t + 0.5 * h, xt, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k2, aux, tol)
-        for j in range(n):
-            xt[j] = x[j] + 0.5 * h * k2[j]
-        _derivatives(t + 0.5 * h, xt, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k3, aux, tol)
-        for j in range(n):
-            xt[j] = x[j] + h * k3[j]
-        _derivatives(t + h, xt, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k4, aux, -tol)
-        for j in range(n):
-            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-    t_end = t0 + n_sub * h
-    _derivatives(t_end, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, dx, aux, tol)
+    last = 4 * n_sub
+    for e in range(last + 1):
+        stage = e & 3
+        t = t0 + (e >> 2) * h  # the sub-step's start; at e == last, the period's end
+        if e == last:
+            src, out, ts, bias = x, dx, t, tol
+        elif stage == 0:
+            src, out, ts, bias = x, k1, t, tol
+        elif stage == 1:
+            src, out, ts, bias = xt, k2, t + 0.5 * h, tol
+        elif stage == 2:
+            src, out, ts, bias = xt, k3, t + 0.5 * h, tol
+        else:
+            src, out, ts, bias = xt, k4, t + h, -tol
+        _derivatives_inline(
+            ts, src, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, out, aux, bias
+        )
+        if e == last:
+            break
+        if stage == 0:
+            for j in range(n):
+                xt[j] = x[j] + 0.5 * h * k1[j]
+        elif stage == 1:
+            for j in range(n):
+                xt[j] = x[j] + 0.5 * h * k2[j]
+        elif stage == 2:
+            for j in range(n):
+                xt[j] = x[j] + h * k3[j]
+        else:
+            for j in range(n):
+                x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
 @cached_kernel(error_model="numpy")

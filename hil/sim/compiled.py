@@ -16,14 +16,13 @@ body and wheel velocities at ``t_k`` (unquantised, as ``run_mil`` hands them ove
 command is applied over ``[t_{k+1}, t_{k+2}]`` with the default one-tick transport delay
 (``command_delay_ticks=1``) or over ``[t_k, t_{k+1}]`` without it, and the plant
 advances through the same kernel (``plant.vehicle._advance``) with the same sub-steps.
-The right-hand side is the plant's own function (``plant.vehicle._derivatives``, its Python
-source compiled once more to be inlined), the output row the plant's compiled
-``_fill_outputs``. The controller step is the one the controller objects call in
-``run_mil``, :func:`hil.control.laws.control_step` (every law, the current generator and its
-map lookup), inlined. Written again here, operation for operation, is the RK4 period
-(``plant.vehicle._advance``), with its arrays allocated once per run. Inlining and no
-per-call allocations make the loop about 1.3 times faster at 2 sub-steps than calling the
-plant's ``_advance``.
+The right-hand side is the plant's own, inlined (``plant.vehicle._derivatives_inline``, the
+copy of ``plant.vehicle._derivatives`` the plant's RK4 loop inlines), the output row the
+plant's compiled ``_fill_outputs``. The controller step is the one the controller objects
+call in ``run_mil``, :func:`hil.control.laws.control_step` (every law, the current generator
+and its map lookup), inlined. Written again here, operation for operation, is the RK4 period
+(``plant.vehicle._advance``), with what only the fast setting does (the last derivative
+reused, the ETDRK4 force stages) and its arrays allocated once per run.
 ``tests/test_compiled.py`` holds every law, both models and the three built-in scenarios
 to the Python loop: the traces are equal bit for bit.
 
@@ -89,7 +88,7 @@ from plant.vehicle import (
     DEFAULT_SUBSTEPS,
     EDGE_TOLERANCE_M,
     N_OUTPUTS,
-    _derivatives,
+    _derivatives_inline,
     _fill_outputs,
     coil_inductance,
     coil_resistance,
@@ -204,12 +203,6 @@ def make_controller(name: str, damper: MRDamper):
 # --- the kernel ------------------------------------------------------------------------------
 
 
-#: The plant's own right-hand side (the same Python function, so the same source and globals),
-#: compiled to be inlined into the loop: a call passes ten arrays, which costs more than the
-#: arithmetic of a corner.
-_derivatives_inlined = numba.njit(inline="always", error_model="numpy")(_derivatives.py_func)
-
-
 @numba.njit(inline="always", error_model="numpy")
 def _current_rates(x, i_cmd, p, out):
     """The coil-current rows ``out[14:18]`` of ``plant.vehicle._derivatives`` (lag or coil), step for step."""
@@ -261,14 +254,12 @@ def _advance(
                 k1[j] = dx[j]
             _current_rates(x, i_cmd, p, k1)
         else:
-            _derivatives_inlined(
-                t, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k1, aux, tol
-            )
+            _derivatives_inline(t, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k1, aux, tol)
         for j in range(n):
             xt[j] = x[j] + 0.5 * h * k1[j]
         if lag:
             _etd_stage(0, h, x, k1, xt, aux, lw)
-        _derivatives_inlined(
+        _derivatives_inline(
             t + 0.5 * h, xt, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k2, aux, tol
         )
         if lag:
@@ -277,7 +268,7 @@ def _advance(
             xt[j] = x[j] + 0.5 * h * k2[j]
         if lag:
             _etd_stage(2, h, x, k2, xt, aux, lw)
-        _derivatives_inlined(
+        _derivatives_inline(
             t + 0.5 * h, xt, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k3, aux, tol
         )
         if lag:
@@ -286,7 +277,7 @@ def _advance(
             xt[j] = x[j] + h * k3[j]
         if lag:
             _etd_stage(4, h, x, k3, xt, aux, lw)
-        _derivatives_inlined(
+        _derivatives_inline(
             t + h, xt, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, k4, aux, -tol
         )
         if lag:
@@ -296,7 +287,7 @@ def _advance(
         if lag:
             _etd_stage(6, h, x, k4, xt, aux, lw)
     t_end = t0 + n_sub * h
-    _derivatives_inlined(t_end, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, dx, aux, tol)
+    _derivatives_inline(t_end, x, i_cmd, p, road_s, road_z, road_n, offset, speed, mr, kind, dx, aux, tol)
 
 
 #: Below this ``|h lambda|`` the exponential stages' weights come from their series (the closed
