@@ -172,3 +172,20 @@ def test_a_send_larger_than_the_pipe_returns_before_the_copy_reads_it():
         signal.signal(signal.SIGALRM, previous)
         os.close(gate_r)
         os.close(gate_w)
+
+
+@forks
+def test_a_copy_forked_later_holds_no_other_copys_inbox_open():
+    """A copy forked while another copy's inbox is open must not keep that inbox open, or the
+    other copy's recv() past the end never ends."""
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(60)
+    try:
+        with Beside(_too_many, inbox=True) as first:
+            first.send("only one")
+            with Beside(signal.pause):  # forked while the first copy's inbox is open
+                with pytest.raises(EOFError):
+                    first.result()  # the inbox closed: the first copy's second recv() sees its end
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)

@@ -27,6 +27,9 @@ import traceback
 
 #: True where :class:`Beside` forks (else the call runs in this process, when asked for).
 FORKS = hasattr(os, "fork") and sys.platform != "darwin"
+#: The parent's ends of the pipes of every running copy: a copy forked later closes them, so
+#: that it holds no other copy's inbox open (its recv() past the end must see the end of it).
+_PARENT_FDS: set[int] = set()
 
 
 class BesideError(RuntimeError):
@@ -54,6 +57,9 @@ class Beside:
         inbox_read, inbox_write = os.pipe() if inbox else (None, None)
         pid = os.fork()
         if pid == 0:  # the copy
+            for fd in _PARENT_FDS:
+                os.close(fd)
+            _PARENT_FDS.clear()
             os.close(read_fd)
             if inbox:
                 os.close(inbox_write)
@@ -63,7 +69,9 @@ class Beside:
         if inbox:
             os.close(inbox_read)
             self._inbox_fd = inbox_write
+            _PARENT_FDS.add(inbox_write)
         self._pid, self._read_fd = pid, read_fd
+        _PARENT_FDS.add(read_fd)
 
     def send(self, obj) -> None:
         """Hand ``obj`` to the call's inbox (``inbox=True`` only). Forked, it is pickled now and
@@ -96,6 +104,7 @@ class Beside:
                 args = (_ListInbox(self._sent), *args)
             return fn(*args)
         self._close_inbox()  # nothing more is sent: the copy's recv() past the end sees it
+        _PARENT_FDS.discard(self._read_fd)
         with os.fdopen(self._read_fd, "rb") as pipe:
             data = pipe.read()
         _, status = os.waitpid(self._pid, 0)
@@ -113,6 +122,7 @@ class Beside:
         if self._pid is None:
             return
         pid, self._pid = self._pid, None
+        _PARENT_FDS.discard(self._read_fd)
         os.close(self._read_fd)
         try:
             os.kill(pid, 9)
@@ -127,6 +137,7 @@ class Beside:
             self._writer.join()
             self._writer = None
         if self._inbox_fd is not None:
+            _PARENT_FDS.discard(self._inbox_fd)
             os.close(self._inbox_fd)
             self._inbox_fd = None
 
