@@ -1,5 +1,6 @@
 """What the benchmarks share: the timing loop of the command-line ones (``bench_startup.py``,
-``bench_hil_sim.py``) and the machine line every one prints (:func:`machine`).
+``bench_hil_sim.py``), the machine line every one prints (:func:`machine`) and the command line of
+the ones that take no options (:func:`no_options`).
 
 Each command runs as a fresh process, ``python ARGS`` from a temporary directory, with the tree
 ``root`` first on ``PYTHONPATH``. :func:`alternate` runs one warm-up of each tree first
@@ -11,6 +12,7 @@ the children it waited for).
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import os
 import platform
@@ -92,3 +94,13 @@ def header(roots: list[Path], load_before: str, repeats: int) -> str:
         f"(1, 5, 15 min) before {load_before}, after {load()}; median of {repeats} runs each.\n"
     )
     return "\n".join(lines)
+
+
+def no_options(doc: str, argv: list[str] | None = None) -> None:
+    """The command line of a benchmark that takes no options: ``--help`` prints ``doc`` and exits,
+    anything else is refused (argparse's one-line error, exit status 2), before any work."""
+    first, _, rest = doc.partition("\n")
+    parser = argparse.ArgumentParser(
+        description=first, epilog=rest.strip() or None, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.parse_args(argv)

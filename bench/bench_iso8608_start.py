@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from _timing import no_options  # beside this file: python bench/bench_iso8608_start.py
+
 from hil.analysis.iso2631 import WK, weighted
 from hil.analysis.ride import seat_vertical_accel
 from hil.signals import rms
@@ -79,4 +81,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    no_options(__doc__)
     main()

@@ -18,6 +18,7 @@ writes for the same map. Excess = delivered / desired - 1.
 from __future__ import annotations
 
 import numpy as np
+from _timing import no_options  # beside this file: python bench/bench_map_resolution.py
 
 from hil.port.map_resolution import MapOvershoot, measure_resolutions
 from plant.mr_damper import MRDamper
@@ -98,4 +99,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    no_options(__doc__)
     main()

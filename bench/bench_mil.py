@@ -18,6 +18,7 @@ import platform
 import time
 
 import numpy as np
+from _timing import no_options  # beside this file: python bench/bench_mil.py
 from scipy.integrate import solve_ivp
 
 from hil.control.reference import SkyhookReference
@@ -130,4 +131,5 @@ def main():
 
 
 if __name__ == "__main__":
+    no_options(__doc__)
     main()

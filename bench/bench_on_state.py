@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from _timing import no_options  # beside this file: python bench/bench_on_state.py
+
 from hil.analysis.metrics import RMS_METRICS, run_metrics
 from hil.analysis.ride import ride_metrics
 from hil.control.family import (
@@ -69,4 +71,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    no_options(__doc__)
     main()

@@ -13,6 +13,7 @@ an estimate of what the one-way model leaves out (docs/model.md, "Ride metrics")
 from __future__ import annotations
 
 import numpy as np
+from _timing import no_options  # beside this file: python bench/bench_seat.py
 
 from hil.analysis.iso2631 import WK, weighted
 from hil.analysis.ride import SEAT_PITCH_ARM_M, SEAT_ROLL_ARM_M, seat_vertical_accel
@@ -62,4 +63,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    no_options(__doc__)
     main()

@@ -13,6 +13,7 @@ its kernels, then N times; the medians and their ratio are printed, measured in 
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import statistics
@@ -51,7 +52,13 @@ def median_s(sensing: str, n: int) -> float:
 
 
 def main(argv: list[str]) -> int:
-    n = int(argv[0]) if argv else 5
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "n", nargs="?", type=int, default=5, help="runs of each sensing, median taken (default: 5)"
+    )
+    n = parser.parse_args(argv).n
+    if n < 1:
+        parser.error(f"n: must be at least 1, got {n}")
     machine = platform.processor() or platform.machine()
     print(f"{machine}, {os.cpu_count()} CPUs, python {platform.python_version()}")
     ideal = median_s("ideal", n)
