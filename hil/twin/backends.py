@@ -51,6 +51,7 @@ from pathlib import Path
 from firmware_py import diag as fw_diag
 from firmware_py import ecu as fw_ecu
 from firmware_py import secoc_com as fw_secoc_com
+from firmware_py.aes_cmac import CmacKey, cmac_init
 from firmware_py.secoc import SECOC_NV_IMAGE_SIZE
 from firmware_py.secoc_com import SECOC_COM_TX_SLOTS
 from hil.twin.build import (
@@ -83,21 +84,17 @@ class PythonFirmware:
         self.calibration = calibration
 
     def ecu_init(self):
-        from firmware_py.ecu import EcuCalibrationError, ecu_init
-
         try:
-            return ecu_init(self.calibration.block)
-        except EcuCalibrationError as exc:
+            return fw_ecu.ecu_init(self.calibration.block)
+        except fw_ecu.EcuCalibrationError as exc:
             raise FirmwareError(f"calibration {self.calibration.name!r}: {exc}") from None
 
     def ecu_step(self, state, rx_frames) -> list:
         return fw_ecu.ecu_step(state, rx_frames)
 
     def diag_init(self, image: bytes | None):
-        from firmware_py.diag import DiagState, diag_init
-
-        diag = DiagState()
-        return diag, diag_init(diag, image)
+        diag = fw_diag.DiagState()
+        return diag, fw_diag.diag_init(diag, image)
 
     def diag_step(self, diag, state, rx_frames) -> list:
         return fw_diag.diag_step(diag, state, rx_frames)
@@ -114,25 +111,18 @@ class PythonFirmware:
 
     def ecu_report_overrun(self, state) -> None:
         """``ecu_report_overrun`` alone (``FltOverrun`` in the next ``ECU_STATUS``): a replay's."""
-        from firmware_py.ecu import ecu_report_overrun
-
-        ecu_report_overrun(state)
+        fw_ecu.ecu_report_overrun(state)
 
     def ecu_report_secoc(self, state, fault, sync_req, failed_mac, failed_freshness, malformed) -> None:
         """``ecu_report_secoc`` alone (the SecOC fields of the next ``ECU_STATUS``): a replay's."""
-        from firmware_py.ecu import ecu_report_secoc
-
-        ecu_report_secoc(state, fault, sync_req, failed_mac, failed_freshness, malformed)
+        fw_ecu.ecu_report_secoc(state, fault, sync_req, failed_mac, failed_freshness, malformed)
 
     def report_overrun(self, state, diag, failed: bool) -> None:
         """The scheduler's verdict on the last task run: ``diag_report_overrun`` and, for a
         failure, ``ecu_report_overrun``."""
-        from firmware_py.diag import diag_report_overrun
-        from firmware_py.ecu import ecu_report_overrun
-
         if failed:
-            ecu_report_overrun(state)
-        diag_report_overrun(diag, 1 if failed else 0)
+            fw_ecu.ecu_report_overrun(state)
+        fw_diag.diag_report_overrun(diag, 1 if failed else 0)
 
     def xcp_open(self, state):
         from hil.twin.xcp_task import PyXcpTask
@@ -144,16 +134,13 @@ class PythonFirmware:
     def secoc_init(self, secrets: list, image: bytes | None, mode: int) -> tuple:
         """``(layer, result)``: the keys of ``secrets`` (16 bytes each, in the order of
         ``SECOC_COM_DATA_ID``) into MAC contexts the backend keeps, and ``secoc_com_start``."""
-        from firmware_py.aes_cmac import CmacKey, cmac_init
-        from firmware_py.secoc_com import SecocCom, secoc_com_start
-
         self._secoc_keys = []
         for secret in secrets:
             ctx = CmacKey()
             cmac_init(ctx, secret)
             self._secoc_keys.append(ctx)
-        com = SecocCom()
-        return com, secoc_com_start(com, image, mode)
+        com = fw_secoc_com.SecocCom()
+        return com, fw_secoc_com.secoc_com_start(com, image, mode)
 
     def secoc_rx(self, com, rx_frames) -> list:
         return fw_secoc_com.secoc_com_rx(com, self._secoc_keys, rx_frames)
@@ -162,14 +149,10 @@ class PythonFirmware:
         return fw_secoc_com.secoc_com_tx(com, self._secoc_keys, tx_frames)
 
     def secoc_peer_request(self, com) -> int:
-        from firmware_py.secoc_com import secoc_com_peer_request
-
-        return secoc_com_peer_request(com)
+        return fw_secoc_com.secoc_com_peer_request(com)
 
     def secoc_take_fault(self, com) -> int:
-        from firmware_py.secoc_com import secoc_com_take_fault
-
-        return secoc_com_take_fault(com)
+        return fw_secoc_com.secoc_com_take_fault(com)
 
     def report_secoc(self, state, diag, com, tested: bool) -> None:
         """The layer's report before a task run, as a port's main loop makes it:
