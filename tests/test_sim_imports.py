@@ -13,10 +13,9 @@ import pytest
 
 from hil.analysis import figures
 from hil.analysis.metrics import run_metrics
-from hil.control.reference import PassiveController, SkyhookReference
-from hil.sim.compiled import run_auto
-from plant.models import damper_for
+from hil.sim.runs import PASSIVE, controller_for, simulate
 from plant.scenario import load_scenario
+from plant.vehicle import DEFAULT_SUBSTEPS
 
 HEAVY = ("scipy.signal", "scipy.stats", "matplotlib", "can")
 
@@ -41,11 +40,12 @@ def test_the_figures_import_matplotlib_and_not_python_can():
 
 @pytest.fixture(scope="module")
 def roll_runs():
+    """The two cars of ``hil sim --scenario roll``, built as it builds them (hil.sim.runs)."""
     sc = load_scenario("roll")
-    damper = damper_for("paper")
-    passive = run_auto(sc, PassiveController())
-    semi = run_auto(sc, SkyhookReference(damper.characteristic_curves()), damper=damper)
-    return passive, semi
+    return tuple(
+        simulate(sc, controller_for(name, "paper"), model="paper", n_substeps=DEFAULT_SUBSTEPS)
+        for name in (PASSIVE, "reference")
+    )
 
 
 def test_the_periodograms_on_the_metrics_peaks_are_the_same_png(roll_runs, tmp_path):
